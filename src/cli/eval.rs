@@ -1,0 +1,175 @@
+//! `forcesweep eval`: every measure at one configuration, from the f64 reference path.
+
+use anyhow::{bail, Context};
+use clap::Args;
+use nalgebra::DMatrix;
+
+use crate::cpu::ik::{solve_last_two, Branch};
+use crate::cpu::measures::{evaluate, Evaluation, PerInverse};
+use crate::cpu::BodyPoint;
+use crate::model::Model;
+use crate::util::{parse_list, parse_vec2};
+
+#[derive(Debug, Args)]
+pub struct Eval {
+    /// Arm: `paper` (Appendix A, 4 links), `paper:N` (N paper links), or a TOML file.
+    #[arg(long, default_value = "paper")]
+    pub arm: String,
+    /// Joint angles q1,…,qn (rad, relative).
+    #[arg(long, allow_hyphen_values = true, conflicts_with_all = ["target", "q_free"])]
+    pub q: Option<String>,
+    /// Instead of --q: hold the tip at X,Y and solve the last two joints.
+    #[arg(long, allow_hyphen_values = true, requires = "q_free")]
+    pub target: Option<String>,
+    /// With --target: the free joints q1,…,q_{n−2} (rad); empty for a 2-link arm.
+    #[arg(long = "q-free", allow_hyphen_values = true, requires = "target")]
+    pub q_free: Option<String>,
+    /// With --target: which closure of the last two joints (q_n ≥ 0 is `plus`).
+    #[arg(long, default_value = "minus", value_parser = ["plus", "minus"])]
+    pub branch: String,
+    /// Force point A_F as LINK:DIST (link from 1, metres from that link's joint), e.g. 2:1.0.
+    #[arg(long)]
+    pub at: String,
+    /// External force F₀ = FX,FY (N); adds ψ_F, F_eq, τ_eq and the lemma checks.
+    #[arg(long, allow_hyphen_values = true)]
+    pub force: Option<String>,
+    /// Diagonal of W (w1,…,wn > 0) to add the weighted inverse J_W⁺ (eq. 27) as `weighted`.
+    #[arg(long)]
+    pub weights: Option<String>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl Eval {
+    pub fn run(self) -> anyhow::Result<()> {
+        let ev = self.evaluate()?;
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(&ev)?);
+        } else {
+            print!("{}", table(&ev));
+        }
+        Ok(())
+    }
+
+    /// Resolves the arguments and evaluates (separate from printing for the tests).
+    pub fn evaluate(&self) -> anyhow::Result<Evaluation> {
+        let model = Model::from_spec(&self.arm)?;
+        let n = model.n();
+        let q = match (&self.q, &self.target) {
+            (Some(q), _) => parse_list("--q", q, Some(n), "joint angles (one per joint)")?,
+            (None, Some(t)) => {
+                let target = parse_vec2("--target", t, "coordinates X,Y")?;
+                let free = self.q_free.as_deref().unwrap_or("");
+                if n < 2 {
+                    bail!("--target needs an arm with at least 2 links");
+                }
+                let q_free = parse_list(
+                    "--q-free",
+                    free,
+                    Some(n - 2),
+                    "free joint angles q1…q_{n−2}",
+                )?;
+                let branch = Branch::parse(&self.branch).expect("clap checks the branch");
+                solve_last_two(&model, &q_free, target, branch).map_err(|u| {
+                    anyhow::anyhow!(
+                        "--target {t}: unreachable with --q-free {free}: joint {} sits at ({:.6}, {:.6}), {:.6} m \
+                         from the target, but the last two links reach only [{:.6}, {:.6}] m",
+                        n - 1,
+                        u.joint.x,
+                        u.joint.y,
+                        u.distance,
+                        u.min,
+                        u.max
+                    )
+                })?
+            }
+            (None, None) => {
+                bail!("give the configuration: --q Q1,…,Qn, or --target X,Y with --q-free")
+            }
+        };
+        let at = BodyPoint::parse(&self.at, &model)?;
+        let force = match &self.force {
+            Some(f) => {
+                let v = parse_vec2("--force", f, "components FX,FY")?;
+                if v.norm() == 0.0 {
+                    bail!("--force {f}: the force must be non-zero (ψ_F needs its direction)");
+                }
+                Some(v)
+            }
+            None => None,
+        };
+        let w = match &self.weights {
+            Some(text) => {
+                let d = parse_list("--weights", text, Some(n), "weights (one per joint)")?;
+                if let Some((i, v)) = d.iter().enumerate().find(|(_, v)| **v <= 0.0) {
+                    bail!("--weights {text}: entry {} ({v}) must be > 0 (W must be positive definite)", i + 1);
+                }
+                Some(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(d)))
+            }
+            None => None,
+        };
+        let label = match (&self.q, &self.target) {
+            (Some(q), _) => format!("--q {q}"),
+            _ => format!(
+                "--target {} --q-free {}",
+                self.target.as_deref().unwrap_or(""),
+                self.q_free.as_deref().unwrap_or("")
+            ),
+        };
+        evaluate(&model, &q, at, force, w.as_ref()).with_context(|| format!("{label} (q = {q:?})"))
+    }
+}
+
+fn fmt_vec(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:>12.6}")).collect();
+    format!("[{}]", parts.join(" "))
+}
+
+fn fmt_matrix(name: &str, m: &[Vec<f64>]) -> String {
+    let mut s = String::new();
+    for (r, row) in m.iter().enumerate() {
+        let label = if r == 0 { name } else { "" };
+        s += &format!("{label:<16}{}\n", fmt_vec(row));
+    }
+    s
+}
+
+fn per_inverse_line<T>(name: &str, v: &PerInverse<T>, f: impl Fn(&T) -> String) -> String {
+    let mut s = format!("{name:<16}J⁺: {}   J̄: {}", f(&v.pinv), f(&v.dyn_));
+    if let Some(w) = &v.weighted {
+        s += &format!("   J_W⁺: {}", f(w));
+    }
+    s + "\n"
+}
+
+/// The human-readable form of an evaluation.
+pub fn table(ev: &Evaluation) -> String {
+    let mut s = String::new();
+    s += &format!("{:<16}{}\n", "q (rad)", fmt_vec(&ev.q));
+    s += &format!("{:<16}{}\n", "x (m)", fmt_vec(&ev.x));
+    s += &format!("{:<16}{}\n", "A_F (m)", fmt_vec(&ev.point));
+    s += &fmt_matrix("J", &ev.jacobian);
+    s += &fmt_matrix("J_F", &ev.force_jacobian);
+    s += &fmt_matrix("H", &ev.inertia);
+    s += &format!("{:<16}{:.6e}\n", "σmin/σmax(J)", ev.jacobian_condition);
+    s += &per_inverse_line("ψ (eq. 18)", &ev.psi, |v| format!("{v:.9}"));
+    s += &format!("{:<16}{:.9}\n", "s (eq. 31)", ev.s);
+    match &ev.reduced_inertia {
+        Some(m) => s += &fmt_matrix("H_R", &[m[0].to_vec(), m[1].to_vec()]),
+        None => s += &format!("{:<16}singular (J H⁻¹ J_Fᵀ has rank < 2)\n", "H_R"),
+    }
+    if let (Some(f), Some(pf), Some(fe), Some(te)) = (&ev.force, &ev.psi_f, &ev.f_eq, &ev.tau_eq) {
+        s += &format!("{:<16}{}\n", "F₀ (N)", fmt_vec(f));
+        s += &per_inverse_line("ψ_F (eq. 16)", pf, |v| format!("{v:.9}"));
+        s += &per_inverse_line("F_eq (eq. 10)", fe, |v| fmt_vec(v));
+        s += &per_inverse_line("τ_eq (eq. 11)", te, |v| fmt_vec(v));
+        s += &format!(
+            "{:<16}Lemma 2 (J_Fᵀ F₀ = 0): {}   Lemma 3 (F_eq = F₀): {}\n",
+            "special",
+            ev.lemma2.unwrap_or(false),
+            ev.lemma3.unwrap_or(false)
+        );
+    }
+    s
+}

@@ -1,0 +1,144 @@
+//! Generalized inverses of the 2×n tip Jacobian and their null-space projectors.
+//!
+//! - Moore–Penrose J⁺ = Jᵀ (J Jᵀ)⁻¹ (eq. 26);
+//! - weighted J_W⁺ = W⁻¹ Jᵀ (J W⁻¹ Jᵀ)⁻¹ (eq. 27), W symmetric positive definite;
+//! - dynamically consistent J̄ = H⁻¹ Jᵀ (J H⁻¹ Jᵀ)⁻¹ (eq. 28), i.e. J_W⁺ with W = H;
+//! - null-space projector N = I − J# J, so that J N = 0 for every right inverse J# (J J# = I).
+//!
+//! Each inverse is refused (an [`AlgoError::Singular`]) where σ_min(J)/σ_max(J) < [`SINGULAR_RATIO`].
+
+use nalgebra::{DMatrix, Matrix2};
+
+use super::{AlgoError, SINGULAR_RATIO};
+
+/// Which generalized inverse J# a measure or controller uses.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Inverse {
+    /// J⁺ (eq. 26).
+    Pinv,
+    /// J̄ (eq. 28).
+    Dyn,
+    /// J_W⁺ (eq. 27) with the given symmetric positive definite W (n×n).
+    Weighted(DMatrix<f64>),
+}
+
+/// Singular values (σ_max, σ_min) of a 2×2 matrix, in closed form.
+pub fn singular_values2(a: &Matrix2<f64>) -> (f64, f64) {
+    let (p, q, r, s) = (a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]);
+    // σ² are the eigenvalues of AᵀA: (‖A‖_F² ± √((‖A‖_F²)² − 4 det²)) / 2, written without cancellation.
+    let half = 0.5 * (p * p + q * q + r * r + s * s);
+    let d1 = 0.5 * (p * p + q * q - r * r - s * s);
+    let off = p * r + q * s;
+    let root = d1.hypot(off);
+    let smax2 = half + root;
+    let smax = smax2.sqrt();
+    let det = (p * s - q * r).abs();
+    let smin = if smax > 0.0 { det / smax } else { 0.0 };
+    (smax, smin)
+}
+
+/// Largest singular value (spectral norm) of a 2×2 matrix.
+pub fn sigma_max2(a: &Matrix2<f64>) -> f64 {
+    singular_values2(a).0
+}
+
+/// σ_min(J)/σ_max(J) of a 2×n Jacobian (from the 2×2 Gram matrix J Jᵀ); 0 for J = 0.
+pub fn condition_ratio(j: &DMatrix<f64>) -> f64 {
+    let g = j * j.transpose();
+    let g = Matrix2::new(g[(0, 0)], g[(0, 1)], g[(1, 0)], g[(1, 1)]);
+    // eigenvalues of the SPD Gram matrix are the squared singular values of J
+    let tr = 0.5 * (g[(0, 0)] + g[(1, 1)]);
+    let d = (0.5 * (g[(0, 0)] - g[(1, 1)])).hypot(g[(0, 1)]);
+    let lmax = tr + d;
+    if lmax <= 0.0 {
+        return 0.0;
+    }
+    let det = g[(0, 0)] * g[(1, 1)] - g[(0, 1)] * g[(1, 0)];
+    let lmin = (det / lmax).max(0.0);
+    (lmin / lmax).sqrt()
+}
+
+fn check_jacobian(j: &DMatrix<f64>) -> Result<(), AlgoError> {
+    let ratio = condition_ratio(j);
+    if ratio < SINGULAR_RATIO || !ratio.is_finite() {
+        return Err(AlgoError::Singular {
+            what: "the tip Jacobian J",
+            ratio,
+            threshold: SINGULAR_RATIO,
+        });
+    }
+    Ok(())
+}
+
+fn inv2(m: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
+    let m2 = Matrix2::new(m[(0, 0)], m[(0, 1)], m[(1, 0)], m[(1, 1)]);
+    let (smax, smin) = singular_values2(&m2);
+    let ratio = if smax > 0.0 { smin / smax } else { 0.0 };
+    // (J W⁻¹ Jᵀ) has the squared condition of J, so compare against the square of the threshold
+    if ratio < SINGULAR_RATIO * SINGULAR_RATIO {
+        return Err(AlgoError::Singular {
+            what: "J W⁻¹ Jᵀ",
+            ratio,
+            threshold: SINGULAR_RATIO * SINGULAR_RATIO,
+        });
+    }
+    let inv = m2.try_inverse().ok_or(AlgoError::Singular {
+        what: "J W⁻¹ Jᵀ",
+        ratio,
+        threshold: SINGULAR_RATIO * SINGULAR_RATIO,
+    })?;
+    Ok(DMatrix::from_row_slice(
+        2,
+        2,
+        &[inv[(0, 0)], inv[(0, 1)], inv[(1, 0)], inv[(1, 1)]],
+    ))
+}
+
+/// J⁺ = Jᵀ (J Jᵀ)⁻¹ (eq. 26), n×2.
+pub fn pinv(j: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
+    check_jacobian(j)?;
+    let jt = j.transpose();
+    Ok(&jt * inv2(&(j * &jt))?)
+}
+
+/// W⁻¹ Jᵀ (J W⁻¹ Jᵀ)⁻¹ for an SPD `w` (eq. 27; eq. 28 with W = H).
+pub fn weighted_pinv(j: &DMatrix<f64>, w: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
+    check_jacobian(j)?;
+    let chol = w.clone().cholesky().ok_or(AlgoError::InertiaNotPd)?;
+    let y = chol.solve(&j.transpose()); // W⁻¹ Jᵀ, n×2
+    let m = j * &y;
+    Ok(y * inv2(&m)?)
+}
+
+/// J̄ = H⁻¹ Jᵀ (J H⁻¹ Jᵀ)⁻¹ (eq. 28), n×2.
+pub fn dyn_consistent(j: &DMatrix<f64>, h: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
+    weighted_pinv(j, h)
+}
+
+/// The chosen J# at a configuration, given J and H.
+pub fn generalized(
+    inv: &Inverse,
+    j: &DMatrix<f64>,
+    h: &DMatrix<f64>,
+) -> Result<DMatrix<f64>, AlgoError> {
+    match inv {
+        Inverse::Pinv => pinv(j),
+        Inverse::Dyn => dyn_consistent(j, h),
+        Inverse::Weighted(w) => {
+            if w.nrows() != j.ncols() || w.ncols() != j.ncols() {
+                return Err(AlgoError::Dimension {
+                    what: "W",
+                    got: w.nrows(),
+                    expected: j.ncols(),
+                });
+            }
+            weighted_pinv(j, w)
+        }
+    }
+}
+
+/// Null-space projector N = I − J# J (n×n).
+pub fn null_projector(j: &DMatrix<f64>, jsharp: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = j.ncols();
+    DMatrix::identity(n, n) - jsharp * j
+}

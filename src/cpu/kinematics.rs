@@ -1,0 +1,162 @@
+//! Forward kinematics, point Jacobians (eq. 8) and J̇q̇ of the planar arm.
+//!
+//! With θ_k = q_1 + … + q_k and e(θ) = [cos θ, sin θ], the joint positions are p_0 = 0,
+//! p_k = p_{k−1} + l_k e(θ_k), the tip is x = p_n, and a body point A on link i at distance d from joint i is
+//! r_A = p_{i−1} + d e(θ_i).
+//!
+//! **Point Jacobian** (eq. 8, J_F = ∂r_A/∂q, 2×n): column j ≤ i is ẑ × (r_A − p_{j−1}) = [−(r_y − p_{j−1,y}),
+//! r_x − p_{j−1,x}]; columns j > i are zero, because joints beyond link i do not move A. The tip Jacobian J is the
+//! point Jacobian of (link n, d = l_n).
+//!
+//! **J̇q̇** (the acceleration of A at q̈ = 0): with θ̇_k = q̇_1 + … + q̇_k and l'_k = l_k for k < i, l'_i = d,
+//! r̈_A|_{q̈=0} = −Σ_{k ≤ i} l'_k θ̇_k² e(θ_k).
+
+use nalgebra::{DMatrix, Vector2};
+
+use crate::model::Model;
+
+/// A point on the body: `link` counted from 0 in code (from 1 in the CLI), `dist` metres from that link's joint
+/// along the link (0 ≤ dist ≤ length).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BodyPoint {
+    pub link: usize,
+    pub dist: f64,
+}
+
+impl BodyPoint {
+    /// The end-effector (end of the last link).
+    pub fn tip(model: &Model) -> BodyPoint {
+        let n = model.n();
+        BodyPoint {
+            link: n - 1,
+            dist: model.links[n - 1].length,
+        }
+    }
+
+    /// The end of link `link` (0-based).
+    pub fn end_of(model: &Model, link: usize) -> BodyPoint {
+        BodyPoint {
+            link,
+            dist: model.links[link].length,
+        }
+    }
+
+    /// Parses the CLI form `LINK:DIST` (link from 1) and checks it against the arm.
+    pub fn parse(spec: &str, model: &Model) -> anyhow::Result<BodyPoint> {
+        let (l, d) = spec.split_once(':').ok_or_else(|| {
+            anyhow::anyhow!(
+                "--at {spec}: expected LINK:DIST, e.g. 2:1.0 (link from 1, metres from its joint)"
+            )
+        })?;
+        let link: usize = l
+            .trim()
+            .parse()
+            .map_err(|_| anyhow::anyhow!("--at {spec}: LINK {l:?} is not a whole number"))?;
+        let dist: f64 = d
+            .trim()
+            .parse()
+            .map_err(|_| anyhow::anyhow!("--at {spec}: DIST {d:?} is not a number"))?;
+        BodyPoint::checked(model, link, dist).map_err(|e| anyhow::anyhow!("--at {spec}: {e}"))
+    }
+
+    /// A point from a 1-based link index, with the range checks of the CLI.
+    pub fn checked(model: &Model, link_from_1: usize, dist: f64) -> anyhow::Result<BodyPoint> {
+        let n = model.n();
+        if link_from_1 < 1 || link_from_1 > n {
+            anyhow::bail!("link {link_from_1} is out of range: the arm has links 1..={n}");
+        }
+        if !dist.is_finite() {
+            anyhow::bail!("distance {dist} is not a finite number");
+        }
+        let len = model.links[link_from_1 - 1].length;
+        if !(0.0..=len).contains(&dist) {
+            anyhow::bail!("distance {dist} lies outside link {link_from_1}, whose length is {len} (0 ≤ DIST ≤ {len})");
+        }
+        Ok(BodyPoint {
+            link: link_from_1 - 1,
+            dist,
+        })
+    }
+}
+
+/// Unit vector e(θ) = [cos θ, sin θ].
+#[inline]
+pub fn dir(theta: f64) -> Vector2<f64> {
+    Vector2::new(theta.cos(), theta.sin())
+}
+
+/// Absolute link angles θ_k = q_1 + … + q_k.
+pub fn absolute_angles(q: &[f64]) -> Vec<f64> {
+    q.iter()
+        .scan(0.0, |acc, &qi| {
+            *acc += qi;
+            Some(*acc)
+        })
+        .collect()
+}
+
+/// Joint positions p_0 = 0, …, p_n (p_n is the tip).
+pub fn joint_positions(model: &Model, q: &[f64]) -> Vec<Vector2<f64>> {
+    let theta = absolute_angles(q);
+    let mut p = Vec::with_capacity(model.n() + 1);
+    p.push(Vector2::zeros());
+    for (k, link) in model.links.iter().enumerate() {
+        let next = p[k] + link.length * dir(theta[k]);
+        p.push(next);
+    }
+    p
+}
+
+/// Position of a body point.
+pub fn point(model: &Model, q: &[f64], at: BodyPoint) -> Vector2<f64> {
+    let theta = absolute_angles(q);
+    let mut r = Vector2::zeros();
+    for k in 0..at.link {
+        r += model.links[k].length * dir(theta[k]);
+    }
+    r + at.dist * dir(theta[at.link])
+}
+
+/// End-effector position x = f(q) (eq. 1).
+pub fn tip(model: &Model, q: &[f64]) -> Vector2<f64> {
+    point(model, q, BodyPoint::tip(model))
+}
+
+/// Point Jacobian J_F(q, A) (eq. 8), 2×n, zero beyond the point's link.
+pub fn point_jacobian(model: &Model, q: &[f64], at: BodyPoint) -> DMatrix<f64> {
+    let p = joint_positions(model, q);
+    let r = point(model, q, at);
+    let mut jac = DMatrix::zeros(2, model.n());
+    for j in 0..=at.link {
+        let rel = r - p[j];
+        jac[(0, j)] = -rel.y;
+        jac[(1, j)] = rel.x;
+    }
+    jac
+}
+
+/// Tip Jacobian J = ∂x/∂q (eq. 2), 2×n.
+pub fn jacobian(model: &Model, q: &[f64]) -> DMatrix<f64> {
+    point_jacobian(model, q, BodyPoint::tip(model))
+}
+
+/// J̇_A q̇ of a body point: its acceleration when q̈ = 0.
+pub fn point_jdot_qdot(model: &Model, q: &[f64], qd: &[f64], at: BodyPoint) -> Vector2<f64> {
+    let theta = absolute_angles(q);
+    let theta_d = absolute_angles(qd);
+    let mut a = Vector2::zeros();
+    for k in 0..=at.link {
+        let len = if k == at.link {
+            at.dist
+        } else {
+            model.links[k].length
+        };
+        a -= len * theta_d[k] * theta_d[k] * dir(theta[k]);
+    }
+    a
+}
+
+/// J̇q̇ of the tip (used by the controller, eq. 33).
+pub fn jdot_qdot(model: &Model, q: &[f64], qd: &[f64]) -> Vector2<f64> {
+    point_jdot_qdot(model, q, qd, BodyPoint::tip(model))
+}

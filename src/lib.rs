@@ -1,0 +1,10 @@
+// Numerical code indexes matrices and joints by position on purpose; iterator rewrites hide the math.
+#![allow(clippy::needless_range_loop)]
+
+//! forcesweep: the force sensitivity measures of Žlajpah & Nemec for redundant planar arms — an f64 reference
+//! path ([`cpu`]), the arm model ([`model`]) and the command-line interface ([`cli`]).
+
+pub mod cli;
+pub mod cpu;
+pub mod model;
+pub mod util;

@@ -1,0 +1,350 @@
+//! The planar n-link arm: geometry and inertial parameters, shared (immutably) by the CPU reference path, the GPU
+//! kernels and the renderer.
+//!
+//! Conventions (`shared/paper.md`, Appendix A of the paper): revolute joints with *relative* angles, the absolute
+//! angle of link k is θ_k = q_1 + … + q_k, the base sits at the origin, the arm moves in the vertical x–y plane and
+//! gravity acts along −y. Links are indexed from 1 in everything a user sees (CLI, files, messages) and from 0 in
+//! code.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+/// One rigid link, from its joint to the next joint.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Link {
+    /// Length l (m), > 0.
+    pub length: f64,
+    /// Mass m (kg), ≥ 0.
+    pub mass: f64,
+    /// Distance of the centre of mass from the link's joint along the link, l_c (m), 0 ≤ l_c ≤ l.
+    pub com: f64,
+    /// Moment of inertia about the centre of mass (kg·m²), ≥ 0.
+    pub inertia: f64,
+    /// Joint viscous friction B_v (N·m·s): the joint feels the torque −B_v q̇_i.
+    pub friction: f64,
+}
+
+impl Link {
+    /// The link of the paper's Appendix A: a uniform 1 m, 1 kg rod with B_v = 5 N·m·s.
+    pub const PAPER: Link = Link {
+        length: 1.0,
+        mass: 1.0,
+        com: 0.5,
+        inertia: 1.0 / 12.0,
+        friction: 5.0,
+    };
+}
+
+/// A validated planar arm. Construct it with [`Model::new`], a preset or [`Model::from_toml_file`]; the fields are
+/// public for reading, and every constructor checks them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Model {
+    /// Links, base first.
+    pub links: Vec<Link>,
+    /// Point mass at the end of the last link (kg), ≥ 0.
+    pub payload: f64,
+    /// Gravitational acceleration along −y (m/s²), finite (0 switches gravity off).
+    pub gravity: f64,
+}
+
+/// An invalid arm description. Every variant names the field (and the link, counted from 1) and the value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    #[error("the arm has no links (at least one [[links]] table is needed)")]
+    NoLinks,
+    #[error("link {link}: {field} = {value} is not a finite number")]
+    NonFinite {
+        link: usize,
+        field: &'static str,
+        value: f64,
+    },
+    #[error("link {link}: {field} = {value} {rule}")]
+    OutOfRange {
+        link: usize,
+        field: &'static str,
+        value: f64,
+        rule: String,
+    },
+    #[error("{field} = {value} {rule}")]
+    Global {
+        field: &'static str,
+        value: f64,
+        rule: String,
+    },
+}
+
+/// The on-disk arm format (see the README). Every link key is required; `gravity` and `payload` are optional.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ArmFile {
+    #[serde(default = "default_gravity")]
+    gravity: f64,
+    #[serde(default)]
+    payload: f64,
+    #[serde(default)]
+    links: Vec<toml::Table>,
+}
+
+fn default_gravity() -> f64 {
+    9.81
+}
+
+/// Standard gravity used by the presets and as the file default (m/s²).
+pub const GRAVITY: f64 = 9.81;
+
+impl Model {
+    /// Builds and validates an arm.
+    pub fn new(links: Vec<Link>, payload: f64, gravity: f64) -> Result<Model, ModelError> {
+        let m = Model {
+            links,
+            payload,
+            gravity,
+        };
+        m.validate()?;
+        Ok(m)
+    }
+
+    /// The 4-link arm of the paper's Appendix A (1 kg payload, g = 9.81).
+    pub fn paper() -> Model {
+        Model::paper_n(4).expect("the paper preset is valid")
+    }
+
+    /// The paper's links, `n` of them (n ≥ 2), with the paper's payload and gravity.
+    pub fn paper_n(n: usize) -> Result<Model, ModelError> {
+        if n < 2 {
+            return Err(ModelError::Global {
+                field: "paper:N",
+                value: n as f64,
+                rule: "must be at least 2 links".into(),
+            });
+        }
+        Model::new(vec![Link::PAPER; n], 1.0, GRAVITY)
+    }
+
+    /// Number of links (= joints) n.
+    pub fn n(&self) -> usize {
+        self.links.len()
+    }
+
+    /// Sum of the link lengths: the arm's reach from the base.
+    pub fn reach(&self) -> f64 {
+        self.links.iter().map(|l| l.length).sum()
+    }
+
+    /// Checks every parameter; the error names the link (from 1), the field and the value.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        if self.links.is_empty() {
+            return Err(ModelError::NoLinks);
+        }
+        for (field, value) in [("gravity", self.gravity), ("payload", self.payload)] {
+            if !value.is_finite() {
+                return Err(ModelError::Global {
+                    field,
+                    value,
+                    rule: "is not a finite number".into(),
+                });
+            }
+        }
+        if self.payload < 0.0 {
+            return Err(ModelError::Global {
+                field: "payload",
+                value: self.payload,
+                rule: "must be ≥ 0 (kg)".into(),
+            });
+        }
+        for (i, l) in self.links.iter().enumerate() {
+            let link = i + 1;
+            let fields = [
+                ("length", l.length),
+                ("mass", l.mass),
+                ("com", l.com),
+                ("inertia", l.inertia),
+                ("friction", l.friction),
+            ];
+            for (field, value) in fields {
+                if !value.is_finite() {
+                    return Err(ModelError::NonFinite { link, field, value });
+                }
+            }
+            let bad = |field: &'static str, value: f64, rule: &str| ModelError::OutOfRange {
+                link,
+                field,
+                value,
+                rule: rule.to_string(),
+            };
+            if l.length <= 0.0 {
+                return Err(bad("length", l.length, "must be > 0 (m)"));
+            }
+            for (field, value) in [
+                ("mass", l.mass),
+                ("inertia", l.inertia),
+                ("friction", l.friction),
+            ] {
+                if value < 0.0 {
+                    return Err(bad(field, value, "must be ≥ 0"));
+                }
+            }
+            if l.com < 0.0 || l.com > l.length {
+                return Err(bad(
+                    "com",
+                    l.com,
+                    &format!("must lie on the link: 0 ≤ com ≤ length = {}", l.length),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Parses the TOML arm format. `origin` names the source in error messages (usually the file name).
+    pub fn from_toml_str(text: &str, origin: &str) -> anyhow::Result<Model> {
+        let file: ArmFile =
+            toml::from_str(text).map_err(|e| anyhow::anyhow!("{origin}: {}", e.message()))?;
+        let mut links = Vec::with_capacity(file.links.len());
+        for (i, table) in file.links.into_iter().enumerate() {
+            let link: Link = Link::deserialize(toml::Value::Table(table))
+                .map_err(|e| anyhow::anyhow!("{origin}: link {}: {}", i + 1, e.message()))?;
+            links.push(link);
+        }
+        Model::new(links, file.payload, file.gravity).map_err(|e| anyhow::anyhow!("{origin}: {e}"))
+    }
+
+    /// Reads an arm from a TOML file (format in the README).
+    pub fn from_toml_file(path: &Path) -> anyhow::Result<Model> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("{}: cannot read the arm file: {e}", path.display()))?;
+        Model::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Resolves an `--arm` argument: `paper`, `paper:N`, or a path to a TOML file.
+    pub fn from_spec(spec: &str) -> anyhow::Result<Model> {
+        if spec == "paper" {
+            return Ok(Model::paper());
+        }
+        if let Some(n) = spec.strip_prefix("paper:") {
+            let n: usize = n.parse().map_err(|_| {
+                anyhow::anyhow!("--arm {spec}: N in paper:N must be a whole number ≥ 2, got {n:?}")
+            })?;
+            return Model::paper_n(n).map_err(|e| anyhow::anyhow!("--arm {spec}: {e}"));
+        }
+        let path = Path::new(spec);
+        if !path.exists() {
+            anyhow::bail!(
+                "--arm {spec}: no such preset or file (presets: paper, paper:N; or a path to a .toml arm file)"
+            );
+        }
+        Model::from_toml_file(path)
+    }
+
+    /// The arm in the TOML format that [`Model::from_toml_str`] reads (used to record inputs next to outputs).
+    pub fn to_toml(&self) -> String {
+        #[derive(Serialize)]
+        struct Out<'a> {
+            gravity: f64,
+            payload: f64,
+            links: &'a [Link],
+        }
+        toml::to_string(&Out {
+            gravity: self.gravity,
+            payload: self.payload,
+            links: &self.links,
+        })
+        .expect("an arm always serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+gravity = 9.81
+payload = 1.0
+[[links]]
+length = 1.0
+mass = 1.0
+com = 0.5
+inertia = 0.0833333333
+friction = 5.0
+[[links]]
+length = 0.5
+mass = 2.0
+com = 0.1
+inertia = 0.01
+friction = 0.0
+"#;
+
+    #[test]
+    fn parses_the_documented_format_and_round_trips() {
+        let m = Model::from_toml_str(GOOD, "arm.toml").unwrap();
+        assert_eq!(m.n(), 2);
+        assert_eq!(m.links[1].length, 0.5);
+        assert_eq!(m.links[1].mass, 2.0);
+        let again = Model::from_toml_str(&m.to_toml(), "x").unwrap();
+        assert_eq!(m, again);
+    }
+
+    #[test]
+    fn optional_keys_take_their_defaults() {
+        let text = "[[links]]\nlength = 1\nmass = 1\ncom = 0.5\ninertia = 0.1\nfriction = 0\n";
+        let m = Model::from_toml_str(text, "a.toml").unwrap();
+        assert_eq!(m.gravity, 9.81);
+        assert_eq!(m.payload, 0.0);
+    }
+
+    fn err(text: &str) -> String {
+        format!("{:#}", Model::from_toml_str(text, "arm.toml").unwrap_err())
+    }
+
+    #[test]
+    fn bad_files_name_the_file_link_and_field() {
+        let e = err(&GOOD.replace("mass = 2.0", "mass = -2.0"));
+        assert!(
+            e.contains("arm.toml")
+                && e.contains("link 2")
+                && e.contains("mass")
+                && e.contains("-2"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("length = 0.5", "length = 0.0"));
+        assert!(e.contains("link 2") && e.contains("length"), "{e}");
+        let e = err(&GOOD.replace("com = 0.1", "com = 0.7"));
+        assert!(e.contains("link 2") && e.contains("com"), "{e}");
+        let e = err(&GOOD.replace("friction = 0.0", "friction = nan"));
+        assert!(
+            e.contains("link 2") && e.contains("friction") && e.contains("finite"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("inertia = 0.01", "inertia = inf"));
+        assert!(e.contains("inertia") && e.contains("finite"), "{e}");
+        let e = err(&GOOD.replace("com = 0.1\n", ""));
+        assert!(
+            e.contains("link 2") && e.contains("com") && e.contains("missing"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("com = 0.1\n", "com = 0.1\ncolour = 3\n"));
+        assert!(e.contains("link 2") && e.contains("colour"), "{e}");
+        let e = err(&GOOD.replace("payload = 1.0", "payload = -1.0"));
+        assert!(e.contains("payload"), "{e}");
+        let e = err(&GOOD.replace("payload = 1.0", "payload = 1.0\nwheels = 2"));
+        assert!(e.contains("wheels"), "{e}");
+        let e = err("gravity = 9.81\n");
+        assert!(e.contains("no links"), "{e}");
+        let e = err("[[links]\nlength = 1");
+        assert!(e.contains("arm.toml"), "{e}");
+    }
+
+    #[test]
+    fn presets() {
+        assert_eq!(Model::paper().n(), 4);
+        assert_eq!(Model::from_spec("paper:7").unwrap().n(), 7);
+        assert!(Model::from_spec("paper:1").is_err());
+        assert!(Model::from_spec("paper:x").is_err());
+        let e = format!(
+            "{:#}",
+            Model::from_spec("/nonexistent/arm.toml").unwrap_err()
+        );
+        assert!(e.contains("/nonexistent/arm.toml"), "{e}");
+    }
+}

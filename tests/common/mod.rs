@@ -1,0 +1,67 @@
+//! Seeded random arms and configurations shared by the integration tests.
+#![allow(dead_code)]
+
+use forcesweep::cpu::BodyPoint;
+use forcesweep::model::{Link, Model};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// A random arm with n links (random lengths, masses, COMs, inertias, friction, payload).
+pub fn random_arm(r: &mut ChaCha8Rng, n: usize) -> Model {
+    let links = (0..n)
+        .map(|_| {
+            let length = r.gen_range(0.3..1.5);
+            Link {
+                length,
+                mass: r.gen_range(0.2..3.0),
+                com: r.gen_range(0.0..=1.0) * length,
+                inertia: r.gen_range(0.001..0.4),
+                friction: r.gen_range(0.0..6.0),
+            }
+        })
+        .collect();
+    Model::new(links, r.gen_range(0.0..2.0), 9.81).unwrap()
+}
+
+pub fn random_q(r: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|_| r.gen_range(-std::f64::consts::PI..std::f64::consts::PI))
+        .collect()
+}
+
+pub fn random_qd(r: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
+    (0..n).map(|_| r.gen_range(-2.0..2.0)).collect()
+}
+
+pub fn random_point(r: &mut ChaCha8Rng, m: &Model) -> BodyPoint {
+    let link = r.gen_range(0..m.n());
+    BodyPoint {
+        link,
+        dist: r.gen_range(0.0..=1.0) * m.links[link].length,
+    }
+}
+
+/// Random arms n = 3…8 with a configuration whose Jacobian is comfortably non-singular.
+pub fn cases(seed: u64, count: usize) -> Vec<(Model, Vec<f64>)> {
+    let mut r = rng(seed);
+    let mut out = Vec::new();
+    while out.len() < count {
+        let n = r.gen_range(3..=8);
+        let m = random_arm(&mut r, n);
+        let q = random_q(&mut r, n);
+        let j = forcesweep::cpu::kinematics::jacobian(&m, &q);
+        if forcesweep::cpu::inverse::condition_ratio(&j) > 0.05 {
+            out.push((m, q));
+        }
+    }
+    out
+}
+
+/// Largest absolute entry of a matrix difference.
+pub fn max_abs(m: &nalgebra::DMatrix<f64>) -> f64 {
+    m.iter().fold(0.0, |a, v| a.max(v.abs()))
+}
