@@ -6,5 +6,8 @@
 
 pub mod cli;
 pub mod cpu;
+pub mod gpu;
 pub mod model;
+pub mod sweep;
 pub mod util;
+pub mod validate;

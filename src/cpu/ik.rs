@@ -71,6 +71,23 @@ pub struct Unreachable {
     pub joint: Vector2<f64>,
 }
 
+/// Position of joint n−1 and the absolute angle θ_{n−2} for the free joints.
+fn free_part(model: &Model, q_free: &[f64]) -> (Vector2<f64>, f64) {
+    let n = model.n();
+    let mut q = q_free.to_vec();
+    q.extend([0.0, 0.0]);
+    (joint_positions(model, &q)[n - 2], q_free.iter().sum())
+}
+
+/// c = cos q_n of the two-link closure; the cell lies in 𝒜 iff |c| ≤ 1, and |c| → 1 is its boundary (the last
+/// two links stretched or folded), where acos is ill-conditioned.
+pub fn closure_cosine(model: &Model, q_free: &[f64], target: Vector2<f64>) -> f64 {
+    let n = model.n();
+    let (base, _) = free_part(model, q_free);
+    let (a, b) = (model.links[n - 2].length, model.links[n - 1].length);
+    ((target - base).norm_squared() - a * a - b * b) / (2.0 * a * b)
+}
+
 /// Solves q_{n−1}, q_n for the free joints `q_free` (n−2 of them) and returns the full configuration.
 pub fn solve_last_two(
     model: &Model,
@@ -81,23 +98,20 @@ pub fn solve_last_two(
     let n = model.n();
     assert!(n >= 2, "inverse kinematics needs at least two links");
     assert_eq!(q_free.len(), n - 2, "q_free must hold n − 2 angles");
-    let mut q = q_free.to_vec();
-    q.extend([0.0, 0.0]);
-    let p = joint_positions(model, &q);
-    let base = p[n - 2];
-    let theta_base: f64 = q_free.iter().sum();
+    let (base, theta_base) = free_part(model, q_free);
     let (a, b) = (model.links[n - 2].length, model.links[n - 1].length);
     let r = target - base;
-    let d2 = r.norm_squared();
-    let c = (d2 - a * a - b * b) / (2.0 * a * b);
+    let c = (r.norm_squared() - a * a - b * b) / (2.0 * a * b);
     if c.is_nan() || c.abs() > 1.0 {
         return Err(Unreachable {
-            distance: d2.sqrt(),
+            distance: r.norm(),
             min: (a - b).abs(),
             max: a + b,
             joint: base,
         });
     }
+    let mut q = q_free.to_vec();
+    q.extend([0.0, 0.0]);
     let qn = branch.sign() * c.acos();
     let qn1 = r.y.atan2(r.x) - (b * qn.sin()).atan2(a + b * qn.cos()) - theta_base;
     q[n - 2] = wrap_angle(qn1);

@@ -249,3 +249,54 @@ pub fn evaluate(
     }
     Ok(ev)
 }
+
+/// The five sweep measures at one configuration and force point, in the order of [`crate::sweep::MEASURES`]:
+/// ψ for J⁺, ψ for J̄, ψ_F for J⁺ and J̄ (direction `dir`), and s. Where J is singular ψ and ψ_F are +∞
+/// (their supremum), s stays finite.
+pub fn sweep_measures(
+    model: &Model,
+    q: &[f64],
+    points: &[BodyPoint],
+    dir: Vector2<f64>,
+) -> Vec<[f64; 5]> {
+    let j = jacobian(model, q);
+    let h = inertia(model, q);
+    let chol = h.clone().cholesky();
+    let inverses = pinv_and_dyn(&j, &h);
+    points
+        .iter()
+        .map(|&at| {
+            let jf = point_jacobian(model, q, at);
+            let s = match &chol {
+                Some(c) => sigma_max2(&to2(&(&j * c.solve(&jf.transpose())))),
+                None => f64::NAN,
+            };
+            match &inverses {
+                Ok((jp, jb)) => [
+                    psi(jp, &jf),
+                    psi(jb, &jf),
+                    psi_f(jp, &jf, dir),
+                    psi_f(jb, &jf, dir),
+                    s,
+                ],
+                Err(_) => [
+                    f64::INFINITY,
+                    f64::INFINITY,
+                    f64::INFINITY,
+                    f64::INFINITY,
+                    s,
+                ],
+            }
+        })
+        .collect()
+}
+
+fn pinv_and_dyn(
+    j: &DMatrix<f64>,
+    h: &DMatrix<f64>,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), AlgoError> {
+    Ok((
+        generalized(&Inverse::Pinv, j, h)?,
+        generalized(&Inverse::Dyn, j, h)?,
+    ))
+}

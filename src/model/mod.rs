@@ -123,6 +123,25 @@ impl Model {
         Model::new(vec![Link::PAPER; n], 1.0, GRAVITY)
     }
 
+    /// A random valid arm with `n` links (lengths 0.3–1.5 m, masses 0.2–3 kg, COM anywhere on the link,
+    /// inertias 0.001–0.4 kg·m², friction 0–6 N·m·s, payload 0–2 kg): the population the tests and
+    /// `forcesweep validate` draw from.
+    pub fn random(rng: &mut impl rand::Rng, n: usize) -> Model {
+        let links = (0..n)
+            .map(|_| {
+                let length = rng.gen_range(0.3..1.5);
+                Link {
+                    length,
+                    mass: rng.gen_range(0.2..3.0),
+                    com: rng.gen_range(0.0..=1.0) * length,
+                    inertia: rng.gen_range(0.001..0.4),
+                    friction: rng.gen_range(0.0..6.0),
+                }
+            })
+            .collect();
+        Model::new(links, rng.gen_range(0.0..2.0), GRAVITY).expect("random arms are valid")
+    }
+
     /// Number of links (= joints) n.
     pub fn n(&self) -> usize {
         self.links.len()

@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use forcesweep::cpu::BodyPoint;
-use forcesweep::model::{Link, Model};
+use forcesweep::model::Model;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -10,21 +10,9 @@ pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
 
-/// A random arm with n links (random lengths, masses, COMs, inertias, friction, payload).
+/// A random arm with n links (the library's population, see `Model::random`).
 pub fn random_arm(r: &mut ChaCha8Rng, n: usize) -> Model {
-    let links = (0..n)
-        .map(|_| {
-            let length = r.gen_range(0.3..1.5);
-            Link {
-                length,
-                mass: r.gen_range(0.2..3.0),
-                com: r.gen_range(0.0..=1.0) * length,
-                inertia: r.gen_range(0.001..0.4),
-                friction: r.gen_range(0.0..6.0),
-            }
-        })
-        .collect();
-    Model::new(links, r.gen_range(0.0..2.0), 9.81).unwrap()
+    Model::random(r, n)
 }
 
 pub fn random_q(r: &mut ChaCha8Rng, n: usize) -> Vec<f64> {

@@ -1,0 +1,366 @@
+// Redundant-space sweep: ψ (J⁺, J̄), ψ_F (J⁺, J̄) and s for every cell of a grid over q1…q_{n−2}, both branches
+// of the last two joints, for several force points in one pass. f32.
+//
+// Port of crate::cpu::{ik, kinematics, dynamics::inertia, inverse, measures}; the mathematics and the equation
+// numbers are documented there. Keep the structs in sync with src/gpu/sweep.rs (GpuAxis, GpuLink, GpuPoint,
+// GpuSweepParams); tests/gpu_layout.rs checks them against naga's layouter.
+//
+// Output (one f32 array, field-major over the chunk's cells): for branch b (0 = plus, 1 = minus), the fields
+// b·F + [valid (1/0), q_{n−1}, q_n, then for each point k: ψ⁺, ψ̄, ψ_F⁺, ψ_F̄, s], F = 3 + 5·points.
+// Cells outside 𝒜 get NaN in every field but `valid`. Where J (or J H⁻¹ Jᵀ) is singular in f32, ψ and ψ_F are
+// +inf; s is always finite.
+
+// The host replaces this line to specialise the kernel for an n-link arm (src/gpu/sweep.rs, `specialise`).
+const N: u32 = 4u;
+const NF: u32 = N - 2u;      // free joints q1…q_{n−2}
+const NP1: u32 = N + 1u;     // joint positions p_0…p_n
+const MAX_AXES: u32 = 14u;
+const MAX_LINKS: u32 = 16u;
+const WG: u32 = 64u;
+
+struct Axis {
+    lo: f32,
+    step: f32,
+    hi: f32,
+    count: u32,
+    // multi-index of the chunk's first cell along this axis
+    start: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+struct Link {
+    length: f32,
+    mass: f32,
+    com: f32,
+    inertia: f32,
+}
+
+struct Point {
+    link: u32,   // from 0
+    dist: f32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+struct Params {
+    chunk_cells: u32,
+    n_points: u32,
+    payload: f32,
+    // bit patterns of NaN and +inf, passed at run time because WGSL has no literals for them
+    nan_bits: u32,
+    inf_bits: u32,
+    _pad0: u32,
+    tip_target: vec2<f32>,
+    force_dir: vec2<f32>,
+    _pad1: u32,
+    _pad2: u32,
+    axes: array<Axis, MAX_AXES>,
+    links: array<Link, MAX_LINKS>,
+}
+
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read> points: array<Point>;
+@group(0) @binding(2) var<storage, read_write> out: array<f32>;
+
+fn perp(v: vec2<f32>) -> vec2<f32> {
+    return vec2<f32>(-v.y, v.x);
+}
+
+// Largest singular value of [[a, b], [c, d]] (crate::cpu::inverse::singular_values2).
+fn sigma_max(a: f32, b: f32, c: f32, d: f32) -> f32 {
+    let half = 0.5 * (a * a + b * b + c * c + d * d);
+    let d1 = 0.5 * (a * a + b * b - c * c - d * d);
+    let off = a * c + b * d;
+    return sqrt(half + sqrt(d1 * d1 + off * off));
+}
+
+fn nan() -> f32 {
+    return bitcast<f32>(P.nan_bits);
+}
+
+fn inf() -> f32 {
+    return bitcast<f32>(P.inf_bits);
+}
+
+// atan2 with ~2e-7 relative error (Cephes atanf: octant reduction to |t| ≤ tan(π/8), then a minimax
+// polynomial). The built-in atan2/acos of some drivers (lavapipe among them) are accurate to only ~1e-4 rad.
+fn atan2_acc(y: f32, x: f32) -> f32 {
+    let ax = abs(x);
+    let ay = abs(y);
+    let swap = ay > ax;
+    let num = select(ay, ax, swap);
+    let den = select(ax, ay, swap);
+    var t = 0.0;
+    if (den > 0.0) {
+        t = num / den; // in [0, 1]
+    }
+    var base = 0.0;
+    var u = t;
+    if (t > 0.41421356) {
+        base = 0.78539816;
+        u = (t - 1.0) / (t + 1.0);
+    }
+    let z = u * u;
+    var a = base + ((((8.05374449538e-2 * z - 1.38776856032e-1) * z + 1.99777106478e-1) * z
+        - 3.33329491539e-1) * z * u + u);
+    if (swap) {
+        a = 1.5707963 - a;
+    }
+    if (x < 0.0) {
+        a = 3.1415927 - a;
+    }
+    return select(a, -a, y < 0.0);
+}
+
+fn grid_value(k: u32, i: u32) -> f32 {
+    let a = P.axes[k];
+    if (a.count > 1u && i == a.count - 1u) {
+        return a.hi;
+    }
+    return a.lo + f32(i) * a.step;
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let cell = gid.x + gid.y * nwg.x * WG;
+    let cells = P.chunk_cells;
+    if (cell >= cells) {
+        return;
+    }
+    let fields_per_branch = 3u + 5u * P.n_points;
+
+    // free joints: the chunk's start multi-index plus this cell's offset, in mixed radix (C order)
+    var qf: array<f32, N>;
+    var rest = cell;
+    var carry = 0u;
+    for (var kk = 0u; kk < NF; kk++) {
+        let k = NF - 1u - kk;
+        let count = P.axes[k].count;
+        let sum = P.axes[k].start + rest % count + carry;
+        rest = rest / count;
+        carry = sum / count;
+        qf[k] = grid_value(k, sum % count);
+    }
+
+    // forward kinematics of the free part (crate::cpu::kinematics)
+    var p: array<vec2<f32>, NP1>;
+    var e: array<vec2<f32>, N>;
+    p[0] = vec2<f32>(0.0, 0.0);
+    // e(θ_k) by composing the rotations of the joints (trig only on arguments in [−π, π])
+    var dir = vec2<f32>(1.0, 0.0);
+    for (var k = 0u; k < NF; k++) {
+        let cq = cos(qf[k]);
+        let sq = sin(qf[k]);
+        dir = vec2<f32>(dir.x * cq - dir.y * sq, dir.x * sq + dir.y * cq);
+        e[k] = dir;
+        p[k + 1u] = p[k] + P.links[k].length * e[k];
+    }
+    // direction of link n−2 (the x axis for a 2-link arm)
+    var e_base = vec2<f32>(1.0, 0.0);
+    if (NF > 0u) {
+        e_base = e[NF - 1u];
+    }
+
+    // two-link closure (crate::cpu::ik::solve_last_two)
+    let base = p[NF];
+    let r = P.tip_target - base;
+    let d2 = dot(r, r);
+    let la = P.links[N - 2u].length;
+    let lb = P.links[N - 1u].length;
+    let c = (d2 - la * la - lb * lb) / (2.0 * la * lb);
+    let valid = abs(c) <= 1.0;
+    let cc = clamp(c, -1.0, 1.0);
+    let s_abs = sqrt(max(0.0, 1.0 - cc * cc));
+    let dist = sqrt(d2);
+    var rhat = vec2<f32>(1.0, 0.0);
+    if (dist > 0.0) {
+        rhat = r / dist;
+    }
+
+    for (var br = 0u; br < 2u; br++) {
+        let f0 = br * fields_per_branch;
+        if (!valid) {
+            out[f0 * cells + cell] = 0.0;
+            for (var f = 1u; f < fields_per_branch; f++) {
+                out[(f0 + f) * cells + cell] = nan();
+            }
+            continue;
+        }
+        let sgn = select(-1.0, 1.0, br == 0u);
+        let sin_qn = sgn * s_abs;
+        let cos_qn = cc;
+        // β = atan2(b sin q_n, a + b cos q_n); that vector has length ‖r‖
+        var cb = 1.0;
+        var sb = 0.0;
+        if (dist > 0.0) {
+            cb = (la + lb * cos_qn) / dist;
+            sb = (lb * sin_qn) / dist;
+        }
+        let e1 = vec2<f32>(rhat.x * cb + rhat.y * sb, rhat.y * cb - rhat.x * sb);      // e(θ_{n−1})
+        let e2 = vec2<f32>(e1.x * cos_qn - e1.y * sin_qn, e1.x * sin_qn + e1.y * cos_qn); // e(θ_n)
+        e[N - 2u] = e1;
+        e[N - 1u] = e2;
+        p[N - 1u] = base + la * e1;
+        p[N] = p[N - 1u] + lb * e2;
+        let x = p[N];
+        let q_n1 = atan2_acc(e_base.x * e1.y - e_base.y * e1.x, dot(e_base, e1));
+        let q_n = sgn * atan2_acc(s_abs, cc);
+
+        // H (crate::cpu::dynamics::inertia) through suffix sums over the bodies beyond joint j:
+        //   A_j = Σ_{k≥j} (m_k ‖c_k − p_j‖² + I_k) + m_L ‖x − p_j‖²,  B_j = Σ_{k≥j} m_k (c_k − p_j) + m_L (x − p_j),
+        //   H_ij = A_j + (p_j − p_i)·B_j  (i ≤ j),
+        // built from joint n down with relative vectors only: A_j = A_{j+1} + 2 l_j e_j·B_{j+1} + l_j² M_{j+1}
+        // + m_j l_c,j² + I_j and B_j = B_{j+1} + (M_{j+1} l_j + m_j l_c,j) e_j, M_{j+1} = mass beyond joint j.
+        var hA: array<f32, N>;
+        var hB: array<vec2<f32>, N>;
+        var a_next = 0.0;
+        var b_next = vec2<f32>(0.0, 0.0);
+        var m_next = P.payload;
+        for (var kk = 0u; kk < N; kk++) {
+            let j = N - 1u - kk;
+            let lk = P.links[j];
+            let ej = e[j];
+            a_next = a_next + 2.0 * lk.length * dot(ej, b_next) + lk.length * lk.length * m_next
+                + lk.mass * lk.com * lk.com + lk.inertia;
+            b_next = b_next + (m_next * lk.length + lk.mass * lk.com) * ej;
+            m_next = m_next + lk.mass;
+            hA[j] = a_next;
+            hB[j] = b_next;
+        }
+        // Cholesky H = L Lᵀ (lower, row-major in l). Every loop runs over the full 0..N with masks instead of
+        // triangular bounds, so that the driver can unroll it completely and keep `l` in registers.
+        var l: array<f32, N * N>;
+        for (var j = 0u; j < N; j++) {
+            for (var i = 0u; i < N; i++) {
+                // H_ij with i ≥ j is H_ji = A_i + (p_i − p_j)·B_i
+                var acc = hA[i] + dot(p[i] - p[j], hB[i]);
+                for (var k = 0u; k < N; k++) {
+                    acc -= select(0.0, l[i * N + k] * l[j * N + k], k < j);
+                }
+                let v = select(acc / l[j * N + j], sqrt(max(acc, 0.0)), i == j);
+                l[i * N + j] = select(0.0, v, i >= j);
+            }
+        }
+        // J (crate::cpu::kinematics::jacobian): column j = ẑ × (x − p_j); X = H⁻¹ Jᵀ (two right-hand sides)
+        var j0: array<f32, N>;
+        var j1: array<f32, N>;
+        var g00 = 0.0;
+        var g01 = 0.0;
+        var g11 = 0.0;
+        for (var k = 0u; k < N; k++) {
+            let col = perp(x - p[k]);
+            j0[k] = col.x;
+            j1[k] = col.y;
+            g00 += col.x * col.x;
+            g01 += col.x * col.y;
+            g11 += col.y * col.y;
+        }
+        var x0: array<f32, N>;
+        var x1: array<f32, N>;
+        for (var i = 0u; i < N; i++) {
+            var a0 = j0[i];
+            var a1 = j1[i];
+            for (var k = 0u; k < N; k++) {
+                let lik = select(0.0, l[i * N + k], k < i);
+                a0 -= lik * x0[k];
+                a1 -= lik * x1[k];
+            }
+            let inv_d = 1.0 / l[i * N + i];
+            x0[i] = a0 * inv_d;
+            x1[i] = a1 * inv_d;
+        }
+        for (var kk = 0u; kk < N; kk++) {
+            let i = N - 1u - kk;
+            var a0 = x0[i];
+            var a1 = x1[i];
+            for (var k = 0u; k < N; k++) {
+                let lki = select(0.0, l[k * N + i], k > i);
+                a0 -= lki * x0[k];
+                a1 -= lki * x1[k];
+            }
+            let inv_d = 1.0 / l[i * N + i];
+            x0[i] = a0 * inv_d;
+            x1[i] = a1 * inv_d;
+        }
+        // M = J H⁻¹ Jᵀ (symmetric); G = J Jᵀ
+        var m00 = 0.0;
+        var m01 = 0.0;
+        var m11 = 0.0;
+        for (var k = 0u; k < N; k++) {
+            m00 += j0[k] * x0[k];
+            m01 += j0[k] * x1[k];
+            m11 += j1[k] * x1[k];
+        }
+        let g_det = g00 * g11 - g01 * g01;
+        let m_det = m00 * m11 - m01 * m01;
+        // f32 singularity rule: (σ_min/σ_max)² of J below 1e-12 relative, i.e. det(G) ≤ 1e-12 tr(G)²
+        let singular = !(g_det > 1e-12 * (g00 + g11) * (g00 + g11)) || !(m_det > 0.0);
+
+        out[f0 * cells + cell] = 1.0;
+        out[(f0 + 1u) * cells + cell] = q_n1;
+        out[(f0 + 2u) * cells + cell] = q_n;
+
+        for (var pi = 0u; pi < P.n_points; pi++) {
+            let pt = points[pi];
+            // r_A = p_link + d e_link, written without indexing the arrays by a run-time value (which would
+            // force them out of registers)
+            var rA = vec2<f32>(0.0, 0.0);
+            for (var k = 0u; k < N; k++) {
+                let w = select(select(0.0, pt.dist, k == pt.link), P.links[k].length, k < pt.link);
+                rA += w * e[k];
+            }
+            // K = J_F X (so J H⁻¹ J_Fᵀ = Kᵀ) and A = J J_Fᵀ, over the columns k ≤ link (eq. 8)
+            var k00 = 0.0;
+            var k01 = 0.0;
+            var k10 = 0.0;
+            var k11 = 0.0;
+            var a00 = 0.0;
+            var a01 = 0.0;
+            var a10 = 0.0;
+            var a11 = 0.0;
+            for (var k = 0u; k < N; k++) {
+                let on = select(0.0, 1.0, k <= pt.link);
+                let col = on * perp(rA - p[k]);
+                k00 += col.x * x0[k];
+                k01 += col.x * x1[k];
+                k10 += col.y * x0[k];
+                k11 += col.y * x1[k];
+                a00 += j0[k] * col.x;
+                a01 += j0[k] * col.y;
+                a10 += j1[k] * col.x;
+                a11 += j1[k] * col.y;
+            }
+            // static maps: J⁺ᵀ J_Fᵀ = G⁻¹ A, J̄ᵀ J_Fᵀ = M⁻¹ Kᵀ (eqs. 10, 26, 28)
+            let ig = 1.0 / g_det;
+            let sp00 = (g11 * a00 - g01 * a10) * ig;
+            let sp01 = (g11 * a01 - g01 * a11) * ig;
+            let sp10 = (g00 * a10 - g01 * a00) * ig;
+            let sp11 = (g00 * a11 - g01 * a01) * ig;
+            let im = 1.0 / m_det;
+            let sd00 = (m11 * k00 - m01 * k01) * im;
+            let sd01 = (m11 * k10 - m01 * k11) * im;
+            let sd10 = (m00 * k01 - m01 * k00) * im;
+            let sd11 = (m00 * k11 - m01 * k10) * im;
+            let fd = P.force_dir;
+            var psi_p = sigma_max(sp00, sp01, sp10, sp11);
+            var psi_d = sigma_max(sd00, sd01, sd10, sd11);
+            var pf_p = length(vec2<f32>(sp00 * fd.x + sp01 * fd.y, sp10 * fd.x + sp11 * fd.y));
+            var pf_d = length(vec2<f32>(sd00 * fd.x + sd01 * fd.y, sd10 * fd.x + sd11 * fd.y));
+            if (singular) {
+                psi_p = inf();
+                psi_d = inf();
+                pf_p = inf();
+                pf_d = inf();
+            }
+            let s = sigma_max(k00, k01, k10, k11);
+            let fb = f0 + 3u + 5u * pi;
+            out[fb * cells + cell] = psi_p;
+            out[(fb + 1u) * cells + cell] = psi_d;
+            out[(fb + 2u) * cells + cell] = pf_p;
+            out[(fb + 3u) * cells + cell] = pf_d;
+            out[(fb + 4u) * cells + cell] = s;
+        }
+    }
+}

@@ -1,0 +1,150 @@
+//! `forcesweep bench`: throughput figures (never asserted in tests; quoted in the README).
+
+use std::time::Instant;
+
+use clap::{Args, Subcommand};
+use nalgebra::Vector2;
+use serde_json::json;
+
+use crate::cpu::ik::{Axis, Grid};
+use crate::cpu::BodyPoint;
+use crate::gpu::sweep::SweepKernel;
+use crate::gpu::{Gpu, GpuOptions};
+use crate::model::Model;
+use crate::sweep::{run, Engine, SweepSpec};
+
+#[derive(Debug, Args)]
+pub struct Bench {
+    #[command(subcommand)]
+    pub what: What,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum What {
+    /// Configurations per second of the paper sweep (cells × 2 branches / wall time; one force point, all five
+    /// measures and the summary reductions; warm-up excluded).
+    Sweep(BenchSweep),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchSweep {
+    /// Cells per axis on the GPU path.
+    #[arg(long, default_value_t = 2048)]
+    pub grid: usize,
+    /// Cells per axis on the CPU path (kept smaller: it is ~100× slower).
+    #[arg(long, default_value_t = 256)]
+    pub cpu_grid: usize,
+    /// Skip the CPU path.
+    #[arg(long)]
+    pub no_cpu: bool,
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub gpu_opts: GpuOptions,
+}
+
+fn paper_spec(grid: usize) -> SweepSpec {
+    let model = Model::paper();
+    let at = BodyPoint::end_of(&model, 1);
+    let pi = std::f64::consts::PI;
+    SweepSpec {
+        model,
+        target: Vector2::new(0.0, 2.2),
+        grid: Grid {
+            axes: vec![
+                Axis {
+                    lo: -pi,
+                    hi: pi,
+                    count: grid
+                };
+                2
+            ],
+        },
+        points: vec![at],
+        force_dir: Vector2::new(1.0, 0.0),
+    }
+}
+
+impl Bench {
+    pub fn run(self) -> anyhow::Result<()> {
+        match self.what {
+            What::Sweep(b) => b.run(),
+        }
+    }
+}
+
+impl BenchSweep {
+    pub fn run(self) -> anyhow::Result<()> {
+        let mut out = serde_json::Map::new();
+        if let Some(gpu) = Gpu::new(&self.gpu_opts)? {
+            let spec = paper_spec(self.grid);
+            let mut engine = Engine::Gpu(Box::new(SweepKernel::new(&gpu, &spec)?));
+            // warm-up: pipeline compilation and first dispatch
+            let warm = paper_spec(64);
+            run(&warm, &mut engine, &mut [], false)?;
+            let t = Instant::now();
+            let res = run(&spec, &mut engine, &mut [], false)?;
+            let dt = t.elapsed().as_secs_f64();
+            let configs = 2.0 * spec.cells() as f64;
+            out.insert(
+                "gpu".into(),
+                json!({
+                    "configs_per_s": configs / dt,
+                    "adapter": gpu.describe(),
+                    "grid": self.grid,
+                    "configurations": configs,
+                    "elapsed_s": dt,
+                    "passes": res.passes,
+                }),
+            );
+        } else {
+            eprintln!(
+                "notice: {}; GPU figure skipped",
+                crate::gpu::NO_ADAPTER_HINT
+            );
+            out.insert("gpu".into(), serde_json::Value::Null);
+        }
+        if !self.no_cpu {
+            let spec = paper_spec(self.cpu_grid);
+            let mut engine = Engine::Cpu;
+            run(&paper_spec(16), &mut engine, &mut [], false)?;
+            let t = Instant::now();
+            run(&spec, &mut engine, &mut [], false)?;
+            let dt = t.elapsed().as_secs_f64();
+            let configs = 2.0 * spec.cells() as f64;
+            out.insert(
+                "cpu".into(),
+                json!({
+                    "configs_per_s": configs / dt,
+                    "grid": self.cpu_grid,
+                    "threads": rayon::current_num_threads(),
+                    "configurations": configs,
+                    "elapsed_s": dt,
+                }),
+            );
+        }
+        let v = serde_json::Value::Object(out);
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        } else {
+            if let Some(g) = v.get("gpu").filter(|g| !g.is_null()) {
+                println!(
+                    "gpu: {:.2} M configurations/s on {} ({}² grid, {:.3} s)",
+                    g["configs_per_s"].as_f64().unwrap_or(0.0) / 1e6,
+                    g["adapter"].as_str().unwrap_or(""),
+                    self.grid,
+                    g["elapsed_s"].as_f64().unwrap_or(0.0)
+                );
+            }
+            if let Some(c) = v.get("cpu") {
+                println!(
+                    "cpu: {:.3} M configurations/s (f64 reference, {} threads, {}² grid)",
+                    c["configs_per_s"].as_f64().unwrap_or(0.0) / 1e6,
+                    c["threads"],
+                    self.cpu_grid
+                );
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,319 @@
+//! Host side of `shaders/sweep.wgsl`: the redundant-space sweep kernel (ψ, ψ_F, s over grid cells × branches ×
+//! force points). The mathematics lives in [`crate::cpu`]; this file only lays out buffers and dispatches.
+//!
+//! Keep the `Gpu*` structs in sync with the WGSL structs of the same name (without the prefix) in
+//! `shaders/sweep.wgsl`; `tests/gpu_layout.rs` checks sizes and offsets against naga's layouter.
+
+use anyhow::{bail, Context};
+use bytemuck::{Pod, Zeroable};
+use wgpu::util::DeviceExt;
+
+use super::Gpu;
+use crate::sweep::{fields_per_branch, SweepSpec};
+
+/// The kernel source, specialised per arm by [`specialise`].
+pub const SHADER: &str = include_str!("../../shaders/sweep.wgsl");
+/// The line of [`SHADER`] that fixes the number of links.
+const N_LINE: &str = "const N: u32 = 4u;";
+/// Most free axes (n − 2) and links the kernel's parameter block holds.
+pub const MAX_AXES: usize = 14;
+pub const MAX_LINKS: usize = 16;
+/// Invocations per workgroup (`@workgroup_size` in the shader).
+pub const WORKGROUP: u32 = 64;
+/// Upper bound on one chunk's output buffer, to keep memory bounded on any device.
+const MAX_CHUNK_BYTES: u64 = 256 << 20;
+
+/// Keep in sync with `struct Axis` in shaders/sweep.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct GpuAxis {
+    pub lo: f32,
+    pub step: f32,
+    pub hi: f32,
+    pub count: u32,
+    /// Multi-index of the chunk's first cell along this axis.
+    pub start: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
+}
+
+/// Keep in sync with `struct Link` in shaders/sweep.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct GpuLink {
+    pub length: f32,
+    pub mass: f32,
+    pub com: f32,
+    pub inertia: f32,
+}
+
+/// Keep in sync with `struct Point` in shaders/sweep.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct GpuPoint {
+    pub link: u32,
+    pub dist: f32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+
+/// Keep in sync with `struct Params` in shaders/sweep.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct GpuSweepParams {
+    pub chunk_cells: u32,
+    pub n_points: u32,
+    pub payload: f32,
+    pub nan_bits: u32,
+    pub inf_bits: u32,
+    pub _pad0: u32,
+    pub tip_target: [f32; 2],
+    pub force_dir: [f32; 2],
+    pub _pad1: u32,
+    pub _pad2: u32,
+    pub axes: [GpuAxis; MAX_AXES],
+    pub links: [GpuLink; MAX_LINKS],
+}
+
+/// The shader text for an n-link arm.
+pub fn specialise(n: usize) -> String {
+    assert!(
+        SHADER.contains(N_LINE),
+        "shaders/sweep.wgsl must declare `{N_LINE}`"
+    );
+    SHADER.replacen(N_LINE, &format!("const N: u32 = {n}u;"), 1)
+}
+
+/// The compiled kernel for one arm size plus its buffers, sized for chunks of up to `max_chunk` cells and reused
+/// for every chunk of a sweep.
+pub struct SweepKernel<'g> {
+    gpu: &'g Gpu,
+    pipeline: wgpu::ComputePipeline,
+    params: GpuSweepParams,
+    params_buf: wgpu::Buffer,
+    out_buf: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    fields: usize,
+    max_chunk: usize,
+}
+
+impl<'g> SweepKernel<'g> {
+    pub fn new(gpu: &'g Gpu, spec: &SweepSpec) -> anyhow::Result<Self> {
+        let n = spec.model.n();
+        if n < 3 {
+            bail!("the GPU sweep needs a redundant arm (at least 3 links), this one has {n}");
+        }
+        if n > MAX_LINKS {
+            bail!("the GPU sweep kernel holds at most {MAX_LINKS} links, this arm has {n}");
+        }
+        if spec.points.is_empty() {
+            bail!("a sweep needs at least one force point (--at or --body)");
+        }
+        let fields = 2 * fields_per_branch(spec.points.len());
+        let bytes_per_cell = 4 * fields as u64;
+        let limits = gpu.device.limits();
+        let cap = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size)
+            .min(MAX_CHUNK_BYTES);
+        let max_chunk = ((cap / bytes_per_cell).min(1 << 22) as usize) / WORKGROUP as usize
+            * WORKGROUP as usize;
+        if max_chunk == 0 {
+            bail!(
+                "{} force points need {bytes_per_cell} bytes per cell, more than one GPU buffer holds ({cap} bytes)",
+                spec.points.len()
+            );
+        }
+        let source = specialise(n);
+        spec.validate()?;
+        let module = gpu.checked("compiling shaders/sweep.wgsl", || {
+            // SAFETY: every index in the kernel is in bounds by construction: loops run to the compile-time N or
+            // to `n_points` (the length of the points buffer), point links are < N (checked by
+            // `SweepSpec::validate` above), and `out` is indexed below fields × chunk_cells, its size. Without
+            // the bounds checks and loop guards, the driver can unroll the fixed-size loops and keep the
+            // per-invocation arrays in registers (about 2× faster on lavapipe).
+            unsafe {
+                gpu.device.create_shader_module_trusted(
+                    wgpu::ShaderModuleDescriptor {
+                        label: Some("sweep.wgsl"),
+                        source: wgpu::ShaderSource::Wgsl(source.into()),
+                    },
+                    wgpu::ShaderRuntimeChecks::unchecked(),
+                )
+            }
+        })?;
+        let pipeline = gpu.checked("creating the sweep pipeline", || {
+            gpu.device
+                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some("sweep"),
+                    layout: None,
+                    module: &module,
+                    entry_point: Some("main"),
+                    compilation_options: Default::default(),
+                    cache: None,
+                })
+        })?;
+
+        let mut params = GpuSweepParams::zeroed();
+        params.n_points = spec.points.len() as u32;
+        params.payload = spec.model.payload as f32;
+        params.nan_bits = f32::NAN.to_bits();
+        params.inf_bits = f32::INFINITY.to_bits();
+        params.tip_target = [spec.target.x as f32, spec.target.y as f32];
+        let d = spec.force_dir.normalize();
+        params.force_dir = [d.x as f32, d.y as f32];
+        for (k, a) in spec.grid.axes.iter().enumerate() {
+            params.axes[k] = GpuAxis {
+                lo: a.lo as f32,
+                step: a.step() as f32,
+                hi: a.hi as f32,
+                count: a.count as u32,
+                ..GpuAxis::zeroed()
+            };
+        }
+        for (k, l) in spec.model.links.iter().enumerate() {
+            params.links[k] = GpuLink {
+                length: l.length as f32,
+                mass: l.mass as f32,
+                com: l.com as f32,
+                inertia: l.inertia as f32,
+            };
+        }
+        let points: Vec<GpuPoint> = spec
+            .points
+            .iter()
+            .map(|p| GpuPoint {
+                link: p.link as u32,
+                dist: p.dist as f32,
+                _pad0: 0,
+                _pad1: 0,
+            })
+            .collect();
+        let dev = &gpu.device;
+        let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("sweep params"),
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let points_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("sweep points"),
+            contents: bytemuck::cast_slice(&points),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let out_size = max_chunk as u64 * bytes_per_cell;
+        let out_buf = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sweep out"),
+            size: out_size,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let staging = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sweep staging"),
+            size: out_size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = gpu.checked("binding the sweep buffers", || {
+            dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("sweep"),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: params_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: points_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: out_buf.as_entire_binding(),
+                    },
+                ],
+            })
+        })?;
+        Ok(SweepKernel {
+            gpu,
+            pipeline,
+            params,
+            params_buf,
+            out_buf,
+            staging,
+            bind_group,
+            fields,
+            max_chunk,
+        })
+    }
+
+    /// Largest number of cells one [`SweepKernel::compute`] call takes.
+    pub fn max_chunk(&self) -> usize {
+        self.max_chunk
+    }
+
+    /// Computes cells `start .. start + cells` of the grid (flat C-order indices) into `out`, field-major:
+    /// `out[f * cells + c]` (the field order is documented in the shader header and [`crate::sweep`]).
+    pub fn compute(
+        &mut self,
+        spec: &SweepSpec,
+        start: u64,
+        cells: usize,
+        out: &mut Vec<f32>,
+    ) -> anyhow::Result<()> {
+        assert!(
+            cells > 0 && cells <= self.max_chunk,
+            "chunk of {cells} cells"
+        );
+        let first = spec.grid.unravel(start as usize);
+        for (k, i) in first.iter().enumerate() {
+            self.params.axes[k].start = *i as u32;
+        }
+        self.params.chunk_cells = cells as u32;
+        let gpu = self.gpu;
+        gpu.queue
+            .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
+        let groups = (cells as u32).div_ceil(WORKGROUP);
+        let max_x = gpu.device.limits().max_compute_workgroups_per_dimension;
+        let gx = groups.min(max_x);
+        let gy = groups.div_ceil(gx);
+        let size = (cells * self.fields * 4) as u64;
+        let mut enc = gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("sweep"),
+            });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("sweep"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.dispatch_workgroups(gx, gy, 1);
+        }
+        enc.copy_buffer_to_buffer(&self.out_buf, 0, &self.staging, 0, size);
+        gpu.queue.submit([enc.finish()]);
+        let slice = self.staging.slice(..size);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        gpu.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .context("waiting for the sweep kernel")?;
+        rx.recv()
+            .context("the GPU dropped the readback")?
+            .context("mapping the sweep results")?;
+        {
+            let view = slice
+                .get_mapped_range()
+                .context("reading the sweep results")?;
+            out.clear();
+            out.extend_from_slice(bytemuck::cast_slice(&view));
+        }
+        self.staging.unmap();
+        Ok(())
+    }
+}
