@@ -5,10 +5,10 @@
 // numbers are documented there. Keep the structs in sync with src/gpu/sweep.rs (GpuAxis, GpuLink, GpuPoint,
 // GpuSweepParams); tests/gpu_layout.rs checks them against naga's layouter.
 //
-// Output (one f32 array, field-major over the chunk's cells): for branch b (0 = plus, 1 = minus), the fields
-// b·F + [valid (1/0), q_{n−1}, q_n, then for each point k: ψ⁺, ψ̄, ψ_F⁺, ψ_F̄, s], F = 3 + 5·points.
-// Cells outside 𝒜 get NaN in every field but `valid`. Where J (or J H⁻¹ Jᵀ) is singular in f32, ψ and ψ_F are
-// +inf; s is always finite.
+// Output (one f32 array, field-major over the chunk's cells, crate::sweep::Layout): first the measures, field
+// (b·points + k)·5 + [ψ⁺, ψ̄, ψ_F⁺, ψ_F̄, s] for branch b (0 = plus, 1 = minus) and point k; then, only when
+// `write_aux` is set, the auxiliary fields 10·points + 3b + [valid (1/0), q_{n−1}, q_n]. Cells outside 𝒜 get
+// NaN in every field but `valid`. Where J (or J H⁻¹ Jᵀ) is singular in f32, ψ and ψ_F are +inf; s is finite.
 
 // The host replaces this line to specialise the kernel for an n-link arm (src/gpu/sweep.rs, `specialise`).
 const N: u32 = 4u;
@@ -51,7 +51,7 @@ struct Params {
     // bit patterns of NaN and +inf, passed at run time because WGSL has no literals for them
     nan_bits: u32,
     inf_bits: u32,
-    _pad0: u32,
+    write_aux: u32,
     tip_target: vec2<f32>,
     force_dir: vec2<f32>,
     _pad1: u32,
@@ -129,7 +129,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (cell >= cells) {
         return;
     }
-    let fields_per_branch = 3u + 5u * P.n_points;
+    let n_meas = 10u * P.n_points;
 
     // free joints: the chunk's start multi-index plus this cell's offset, in mixed radix (C order)
     var qf: array<f32, N>;
@@ -180,11 +180,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
 
     for (var br = 0u; br < 2u; br++) {
-        let f0 = br * fields_per_branch;
+        let fa = n_meas + 3u * br;
         if (!valid) {
-            out[f0 * cells + cell] = 0.0;
-            for (var f = 1u; f < fields_per_branch; f++) {
-                out[(f0 + f) * cells + cell] = nan();
+            for (var f = 0u; f < 5u * P.n_points; f++) {
+                out[(br * 5u * P.n_points + f) * cells + cell] = nan();
+            }
+            if (P.write_aux != 0u) {
+                out[fa * cells + cell] = 0.0;
+                out[(fa + 1u) * cells + cell] = nan();
+                out[(fa + 2u) * cells + cell] = nan();
             }
             continue;
         }
@@ -205,8 +209,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         p[N - 1u] = base + la * e1;
         p[N] = p[N - 1u] + lb * e2;
         let x = p[N];
-        let q_n1 = atan2_acc(e_base.x * e1.y - e_base.y * e1.x, dot(e_base, e1));
-        let q_n = sgn * atan2_acc(s_abs, cc);
 
         // H (crate::cpu::dynamics::inertia) through suffix sums over the bodies beyond joint j:
         //   A_j = Σ_{k≥j} (m_k ‖c_k − p_j‖² + I_k) + m_L ‖x − p_j‖²,  B_j = Σ_{k≥j} m_k (c_k − p_j) + m_L (x − p_j),
@@ -232,6 +234,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         // Cholesky H = L Lᵀ (lower, row-major in l). Every loop runs over the full 0..N with masks instead of
         // triangular bounds, so that the driver can unroll it completely and keep `l` in registers.
         var l: array<f32, N * N>;
+        var inv_d: array<f32, N>;
         for (var j = 0u; j < N; j++) {
             for (var i = 0u; i < N; i++) {
                 // H_ij with i ≥ j is H_ji = A_i + (p_i − p_j)·B_i
@@ -239,8 +242,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 for (var k = 0u; k < N; k++) {
                     acc -= select(0.0, l[i * N + k] * l[j * N + k], k < j);
                 }
-                let v = select(acc / l[j * N + j], sqrt(max(acc, 0.0)), i == j);
-                l[i * N + j] = select(0.0, v, i >= j);
+                if (i == j) {
+                    let d = sqrt(max(acc, 0.0));
+                    l[j * N + j] = d;
+                    inv_d[j] = 1.0 / d;
+                } else {
+                    l[i * N + j] = select(0.0, acc * inv_d[j], i > j);
+                }
             }
         }
         // J (crate::cpu::kinematics::jacobian): column j = ẑ × (x − p_j); X = H⁻¹ Jᵀ (two right-hand sides)
@@ -267,9 +275,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 a0 -= lik * x0[k];
                 a1 -= lik * x1[k];
             }
-            let inv_d = 1.0 / l[i * N + i];
-            x0[i] = a0 * inv_d;
-            x1[i] = a1 * inv_d;
+            x0[i] = a0 * inv_d[i];
+            x1[i] = a1 * inv_d[i];
         }
         for (var kk = 0u; kk < N; kk++) {
             let i = N - 1u - kk;
@@ -280,9 +287,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 a0 -= lki * x0[k];
                 a1 -= lki * x1[k];
             }
-            let inv_d = 1.0 / l[i * N + i];
-            x0[i] = a0 * inv_d;
-            x1[i] = a1 * inv_d;
+            x0[i] = a0 * inv_d[i];
+            x1[i] = a1 * inv_d[i];
         }
         // M = J H⁻¹ Jᵀ (symmetric); G = J Jᵀ
         var m00 = 0.0;
@@ -298,9 +304,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         // f32 singularity rule: (σ_min/σ_max)² of J below 1e-12 relative, i.e. det(G) ≤ 1e-12 tr(G)²
         let singular = !(g_det > 1e-12 * (g00 + g11) * (g00 + g11)) || !(m_det > 0.0);
 
-        out[f0 * cells + cell] = 1.0;
-        out[(f0 + 1u) * cells + cell] = q_n1;
-        out[(f0 + 2u) * cells + cell] = q_n;
+        if (P.write_aux != 0u) {
+            out[fa * cells + cell] = 1.0;
+            out[(fa + 1u) * cells + cell] = atan2_acc(e_base.x * e1.y - e_base.y * e1.x, dot(e_base, e1));
+            out[(fa + 2u) * cells + cell] = sgn * atan2_acc(s_abs, cc);
+        }
 
         for (var pi = 0u; pi < P.n_points; pi++) {
             let pt = points[pi];
@@ -355,7 +363,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 pf_d = inf();
             }
             let s = sigma_max(k00, k01, k10, k11);
-            let fb = f0 + 3u + 5u * pi;
+            let fb = (br * P.n_points + pi) * 5u;
             out[fb * cells + cell] = psi_p;
             out[(fb + 1u) * cells + cell] = psi_d;
             out[(fb + 2u) * cells + cell] = pf_p;

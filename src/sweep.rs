@@ -3,9 +3,8 @@
 //! field-major f32 block, and the block is streamed into exact reductions and `.npy` writers. Memory stays
 //! bounded by the chunk size whatever the grid size.
 //!
-//! Field layout of a chunk (both engines): for branch b (0 = `plus`, 1 = `minus`) and F = 3 + 5·points,
-//! fields b·F + [valid (1/0), q_{n−1}, q_n, then per force point k: ψ⁺, ψ̄, ψ_F⁺, ψ_F̄, s]; `data[f·cells + c]`.
-//! Outside 𝒜 every field but `valid` is NaN; where J is singular ψ and ψ_F are +∞.
+//! Field layout of a chunk: see [`Layout`]; `data[f·cells + c]`. Outside 𝒜 every field but `valid` is NaN;
+//! where J is singular ψ and ψ_F are +∞.
 //!
 //! Reductions are exact and deterministic: min/argmin (ties go to the smaller flat index), max over finite
 //! values, counts, and a mean summed in f64 in cell order. `cells_within_1_2_min` counts cells with
@@ -33,19 +32,34 @@ use crate::model::Model;
 /// The measures of a sweep, in field order.
 pub const MEASURES: [&str; 5] = ["psi_pinv", "psi_dyn", "psi_f_pinv", "psi_f_dyn", "s"];
 
-/// Fields per branch for `points` force points.
-pub fn fields_per_branch(points: usize) -> usize {
-    3 + 5 * points
+/// Field layout of a computed chunk (both engines; keep in sync with the header of shaders/sweep.wgsl): first
+/// the measures, field (b·points + k)·5 + m for branch b (0 = plus), point k and measure m of [`MEASURES`];
+/// then, with `aux`, 10·points + 3b + [valid (1/0), q_{n−1}, q_n].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Layout {
+    pub points: usize,
+    pub aux: bool,
 }
 
-/// Index of the `valid` field of branch `b` (0 = plus).
-pub fn field_valid(b: usize, points: usize) -> usize {
-    b * fields_per_branch(points)
-}
+impl Layout {
+    pub fn measure(&self, b: usize, p: usize, m: usize) -> usize {
+        (b * self.points + p) * MEASURES.len() + m
+    }
 
-/// Index of measure `m` (see [`MEASURES`]) of point `p` in branch `b`.
-pub fn field_measure(b: usize, points: usize, p: usize, m: usize) -> usize {
-    b * fields_per_branch(points) + 3 + 5 * p + m
+    /// The `valid` field of branch b (only with `aux`).
+    pub fn valid(&self, b: usize) -> usize {
+        assert!(self.aux, "the valid mask is an auxiliary field");
+        2 * MEASURES.len() * self.points + 3 * b
+    }
+
+    /// The solved joint q_{n−1} (j = 0) or q_n (j = 1) of branch b (only with `aux`).
+    pub fn q(&self, b: usize, j: usize) -> usize {
+        self.valid(b) + 1 + j
+    }
+
+    pub fn fields(&self) -> usize {
+        2 * MEASURES.len() * self.points + if self.aux { 6 } else { 0 }
+    }
 }
 
 /// What to sweep.
@@ -133,8 +147,12 @@ impl SweepSpec {
         self.grid.cells()
     }
 
-    pub fn fields(&self) -> usize {
-        2 * fields_per_branch(self.points.len())
+    /// The full layout (with the auxiliary fields), as the CPU path produces it.
+    pub fn layout(&self) -> Layout {
+        Layout {
+            points: self.points.len(),
+            aux: true,
+        }
     }
 }
 
@@ -156,63 +174,68 @@ impl Engine<'_> {
         }
     }
 
+    /// The layout of the chunks this engine produces for `spec`.
+    pub fn layout(&self, spec: &SweepSpec) -> Layout {
+        match self {
+            Engine::Gpu(k) => k.layout(),
+            Engine::Cpu => spec.layout(),
+        }
+    }
+
+    /// Computes a chunk and hands it to `f` (see [`Layout`]).
     pub fn compute(
         &mut self,
         spec: &SweepSpec,
         start: u64,
         cells: usize,
-        out: &mut Vec<f32>,
+        f: &mut dyn FnMut(&[f32]) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
         match self {
-            Engine::Gpu(k) => k.compute(spec, start, cells, out),
-            Engine::Cpu => {
-                cpu_chunk(spec, start, cells, out);
-                Ok(())
-            }
+            Engine::Gpu(k) => k.compute(spec, start, cells, f),
+            Engine::Cpu => f(&cpu_chunk(spec, start, cells)),
         }
     }
 }
 
-/// One cell on the f64 reference path, both branches: the `2·F` field values of the cell.
+/// One cell on the f64 reference path, both branches: the values of the cell in the full [`Layout`].
 pub fn cpu_cell(spec: &SweepSpec, cell: usize) -> Vec<f64> {
-    let p = spec.points.len();
-    let fpb = fields_per_branch(p);
+    let lay = spec.layout();
     let n = spec.model.n();
     let free = spec.grid.q_free(cell);
-    let mut row = vec![f64::NAN; 2 * fpb];
+    let mut row = vec![f64::NAN; lay.fields()];
     for (b, branch) in Branch::BOTH.iter().enumerate() {
-        let base = b * fpb;
         match solve_last_two(&spec.model, &free, spec.target, *branch) {
             Ok(q) => {
-                row[base] = 1.0;
-                row[base + 1] = q[n - 2];
-                row[base + 2] = q[n - 1];
+                row[lay.valid(b)] = 1.0;
+                row[lay.q(b, 0)] = q[n - 2];
+                row[lay.q(b, 1)] = q[n - 1];
                 for (k, m) in sweep_measures(&spec.model, &q, &spec.points, spec.force_dir)
                     .iter()
                     .enumerate()
                 {
-                    row[base + 3 + 5 * k..base + 8 + 5 * k].copy_from_slice(m);
+                    let f0 = lay.measure(b, k, 0);
+                    row[f0..f0 + MEASURES.len()].copy_from_slice(m);
                 }
             }
-            Err(_) => row[base] = 0.0,
+            Err(_) => row[lay.valid(b)] = 0.0,
         }
     }
     row
 }
 
-fn cpu_chunk(spec: &SweepSpec, start: u64, cells: usize, out: &mut Vec<f32>) {
-    let fields = spec.fields();
+fn cpu_chunk(spec: &SweepSpec, start: u64, cells: usize) -> Vec<f32> {
+    let fields = spec.layout().fields();
     let rows: Vec<Vec<f64>> = (0..cells)
         .into_par_iter()
         .map(|c| cpu_cell(spec, start as usize + c))
         .collect();
-    out.clear();
-    out.resize(fields * cells, 0.0);
+    let mut out = vec![0f32; fields * cells];
     for (c, row) in rows.iter().enumerate() {
         for (f, v) in row.iter().enumerate() {
             out[f * cells + c] = *v as f32;
         }
     }
+    out
 }
 
 /// Exact running statistics of one field (one branch, point and measure) over 𝒜.
@@ -291,7 +314,7 @@ fn reduce_field(
     cells: usize,
     data: &[f32],
     field: usize,
-    fv: usize,
+    branch: Branch,
 ) {
     let vals = &data[field * cells..][..cells];
     let (mut valid, mut nonfinite, mut sum, mut max) = (0u64, 0u64, 0f64, st.max);
@@ -328,10 +351,9 @@ fn reduce_field(
         let c = local_min.1;
         st.min = local_min.0;
         st.argmin = Some(start + c as u64);
-        let mut q = spec.grid.q_free(start as usize + c);
-        q.push(data[(fv + 1) * cells + c] as f64);
-        q.push(data[(fv + 2) * cells + c] as f64);
-        st.q_at_min = q;
+        // the configuration at the minimum, solved in f64 from the grid cell
+        let free = spec.grid.q_free(start as usize + c);
+        st.q_at_min = solve_last_two(&spec.model, &free, spec.target, branch).unwrap_or_default();
     }
     let t = st.threshold();
     if st.min < old_min {
@@ -376,7 +398,8 @@ fn progress(total: u64, show: bool, msg: &str) -> ProgressBar {
     bar
 }
 
-/// Calls `f` for every chunk of the grid in order.
+/// Calls `f` for every chunk of the grid in order. On the GPU the next chunk computes while `f` reduces the
+/// current one.
 fn for_each_chunk(
     spec: &SweepSpec,
     engine: &mut Engine,
@@ -385,16 +408,31 @@ fn for_each_chunk(
 ) -> anyhow::Result<()> {
     let total = spec.cells() as u64;
     let chunk = engine.max_chunk() as u64;
-    let mut data = Vec::new();
-    let mut start = 0u64;
-    while start < total {
-        let cells = chunk.min(total - start) as usize;
-        engine
-            .compute(spec, start, cells, &mut data)
-            .with_context(|| format!("computing cells {start}..{}", start + cells as u64))?;
-        f(start, cells, &data)?;
-        start += cells as u64;
-        bar.inc(cells as u64);
+    let chunks: Vec<(u64, usize)> = (0..total.div_ceil(chunk))
+        .map(|i| (i * chunk, chunk.min(total - i * chunk) as usize))
+        .collect();
+    let context =
+        |&(start, cells): &(u64, usize)| format!("cells {start}..{}", start + cells as u64);
+    match engine {
+        Engine::Gpu(k) => {
+            if let Some(first) = chunks.first() {
+                k.submit(0, spec, first.0, first.1);
+            }
+            for (i, ch) in chunks.iter().enumerate() {
+                if let Some(next) = chunks.get(i + 1) {
+                    k.submit((i + 1) % 2, spec, next.0, next.1);
+                }
+                k.finish(i % 2, &mut |data| f(ch.0, ch.1, data))
+                    .with_context(|| context(ch))?;
+                bar.inc(ch.1 as u64);
+            }
+        }
+        Engine::Cpu => {
+            for ch in &chunks {
+                f(ch.0, ch.1, &cpu_chunk(spec, ch.0, ch.1)).with_context(|| context(ch))?;
+                bar.inc(ch.1 as u64);
+            }
+        }
     }
     Ok(())
 }
@@ -406,12 +444,27 @@ pub fn run(
     sinks: &mut [&mut dyn ChunkSink],
     show_progress: bool,
 ) -> anyhow::Result<SweepResult> {
+    run_with_budget(spec, engine, sinks, show_progress, CANDIDATE_BUDGET)
+}
+
+/// [`run`] with an explicit candidate budget (floats) for `cells_within_1_2_min`; past it, a second pass counts.
+pub fn run_with_budget(
+    spec: &SweepSpec,
+    engine: &mut Engine,
+    sinks: &mut [&mut dyn ChunkSink],
+    show_progress: bool,
+    budget: usize,
+) -> anyhow::Result<SweepResult> {
     spec.validate()?;
     let t0 = Instant::now();
     let np = spec.points.len();
     let nm = MEASURES.len();
     let mut stats = vec![Stat::new(); np * 2 * nm];
     let mut overflow = false;
+    let lay = engine.layout(spec);
+    if !sinks.is_empty() && !lay.aux {
+        bail!("writing fields needs the auxiliary fields (valid masks, solved joints)");
+    }
     let bar = progress(spec.cells() as u64, show_progress, "sweep");
     for_each_chunk(spec, engine, &bar, |start, cells, data| {
         // one statistic per task; each scans its field in cell order, so results do not depend on threads
@@ -423,11 +476,11 @@ pub fn run(
                 start,
                 cells,
                 data,
-                field_measure(b, np, p, m),
-                field_valid(b, np),
+                lay.measure(b, p, m),
+                Branch::BOTH[b],
             );
         });
-        if !overflow && stats.iter().map(|s| s.cands.len()).sum::<usize>() > CANDIDATE_BUDGET {
+        if !overflow && stats.iter().map(|s| s.cands.len()).sum::<usize>() > budget {
             overflow = true;
         }
         if overflow {
@@ -451,7 +504,7 @@ pub fn run(
         for_each_chunk(spec, engine, &bar, |_, cells, data| {
             counts.par_iter_mut().enumerate().for_each(|(i, cnt)| {
                 let (p, b, m) = (i / (2 * nm), (i / nm) % 2, i % nm);
-                let vals = &data[field_measure(b, np, p, m) * cells..][..cells];
+                let vals = &data[lay.measure(b, p, m) * cells..][..cells];
                 // NaN (outside 𝒜) compares false
                 *cnt += vals
                     .iter()
@@ -518,7 +571,7 @@ impl FieldSelection {
     }
 
     /// Whether the valid masks and solved joints are written (whenever any measure is).
-    fn any(&self) -> bool {
+    pub fn any(&self) -> bool {
         !matches!(self, FieldSelection::None)
             && !matches!(self, FieldSelection::Only(v) if v.is_empty())
     }
@@ -552,6 +605,7 @@ impl NpyFields {
         let mut qshape = shape.clone();
         qshape.push(spec.model.n() as u64);
         let np = spec.points.len();
+        let lay = spec.layout();
         let mut out = NpyFields {
             valid: Vec::new(),
             q: Vec::new(),
@@ -573,8 +627,7 @@ impl NpyFields {
                 for (m, mname) in MEASURES.iter().enumerate() {
                     if sel.wants(m) {
                         let p = dir.join(format!("{name}_{mname}_p{k}.npy"));
-                        out.measures
-                            .push((field_measure(b, np, k, m), npy(&p, &shape)?));
+                        out.measures.push((lay.measure(b, k, m), npy(&p, &shape)?));
                         out.files.push(p);
                     }
                 }
@@ -606,9 +659,9 @@ impl ChunkSink for NpyFields {
         cells: usize,
         data: &[f32],
     ) -> anyhow::Result<()> {
-        let np = spec.points.len();
+        let lay = spec.layout();
         for (b, (vw, qw)) in self.valid.iter_mut().zip(self.q.iter_mut()).enumerate() {
-            let fv = field_valid(b, np);
+            let fv = lay.valid(b);
             let valid = &data[fv * cells..][..cells];
             vw.extend(valid.iter().map(|&v| (v == 1.0) as u8))?;
             for c in 0..cells {
@@ -616,8 +669,8 @@ impl ChunkSink for NpyFields {
                 for v in spec.grid.q_free(start as usize + c) {
                     qw.push(&if ok { v as f32 } else { f32::NAN })?;
                 }
-                qw.push(&data[(fv + 1) * cells + c])?;
-                qw.push(&data[(fv + 2) * cells + c])?;
+                qw.push(&data[lay.q(b, 0) * cells + c])?;
+                qw.push(&data[lay.q(b, 1) * cells + c])?;
             }
         }
         for (f, w) in self.measures.iter_mut() {

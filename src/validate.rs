@@ -30,7 +30,7 @@ use crate::cpu::BodyPoint;
 use crate::gpu::sweep::SweepKernel;
 use crate::gpu::Gpu;
 use crate::model::Model;
-use crate::sweep::{cpu_cell, field_measure, field_valid, SweepSpec, MEASURES};
+use crate::sweep::{cpu_cell, SweepSpec, MEASURES};
 
 /// Cells with |c| > 1 − this are excluded (boundary of 𝒜).
 pub const BOUNDARY_MARGIN: f64 = 1e-3;
@@ -221,18 +221,18 @@ pub fn run(gpu: &Gpu, seed: u64, arms: usize, cells: usize) -> anyhow::Result<Re
         let spec = random_spec(seed, k, cells);
         spec.validate()?;
         let total = spec.cells();
-        let mut kernel = SweepKernel::new(gpu, &spec)?;
-        let mut data = Vec::new();
-        let mut got = vec![0f32; spec.fields() * total];
+        let mut kernel = SweepKernel::new(gpu, &spec, true)?;
+        let fields = kernel.layout().fields();
+        let mut got = vec![0f32; fields * total];
         let mut start = 0;
         while start < total {
             let c = kernel.max_chunk().min(total - start);
-            kernel.compute(&spec, start as u64, c, &mut data)?;
-            for f in 0..spec.fields() {
-                for i in 0..c {
-                    got[f * total + start + i] = data[f * c + i];
+            kernel.compute(&spec, start as u64, c, &mut |data| {
+                for f in 0..fields {
+                    got[f * total + start..][..c].copy_from_slice(&data[f * c..][..c]);
                 }
-            }
+                Ok(())
+            })?;
             start += c;
         }
         compare(&spec, k, &got, &mut rep);
@@ -262,6 +262,7 @@ struct Cmp {
 
 fn compare(spec: &SweepSpec, arm: usize, got: &[f32], rep: &mut Report) {
     let np = spec.points.len();
+    let lay = spec.layout();
     let total = spec.cells();
     let mut cmps: Vec<Cmp> = Vec::new();
     for cell in 0..total {
@@ -269,7 +270,7 @@ fn compare(spec: &SweepSpec, arm: usize, got: &[f32], rep: &mut Report) {
         let c = closure_cosine(&spec.model, &free, spec.target);
         let reference = cpu_cell(spec, cell);
         for b in 0..2 {
-            let fv = field_valid(b, np);
+            let fv = lay.valid(b);
             let g = |f: usize| got[f * total + cell] as f64;
             let ref_valid = reference[fv] == 1.0;
             let gpu_valid = g(fv) == 1.0;
@@ -284,13 +285,18 @@ fn compare(spec: &SweepSpec, arm: usize, got: &[f32], rep: &mut Report) {
             if !ref_valid {
                 rep.outside += 1;
                 // outside 𝒜 every field but `valid` must be NaN
-                if (1..crate::sweep::fields_per_branch(np)).any(|f| !g(fv + f).is_nan()) {
+                let fields = (0..np).flat_map(|p| (0..MEASURES.len()).map(move |m| (p, m)));
+                if fields
+                    .map(|(p, m)| lay.measure(b, p, m))
+                    .chain([lay.q(b, 0), lay.q(b, 1)])
+                    .any(|f| !g(f).is_nan())
+                {
                     rep.nonfinite += 1;
                 }
                 continue;
             }
             let mut q = free.clone();
-            q.extend([reference[fv + 1], reference[fv + 2]]);
+            q.extend([reference[lay.q(b, 0)], reference[lay.q(b, 1)]]);
             if condition_ratio(&jacobian(&spec.model, &q)) < SINGULAR_MARGIN {
                 rep.excluded_singular += 1;
                 continue;
@@ -302,7 +308,7 @@ fn compare(spec: &SweepSpec, arm: usize, got: &[f32], rep: &mut Report) {
             // condition numbers that bound each measure's f32 error: (J Jᵀ)⁻¹ for J⁺, H⁻¹ for s, both for J̄
             let kappa = [kj * kj, kj * kj * kh, kj * kj, kj * kj * kh, kh];
             for j in 0..2 {
-                let (gv, rv) = (g(fv + 1 + j), reference[fv + 1 + j]);
+                let (gv, rv) = (g(lay.q(b, j)), reference[lay.q(b, j)]);
                 cmps.push(Cmp {
                     arm,
                     branch: b,
@@ -316,7 +322,7 @@ fn compare(spec: &SweepSpec, arm: usize, got: &[f32], rep: &mut Report) {
                 });
             }
             for p in 0..np {
-                let f = |m: usize| field_measure(b, np, p, m);
+                let f = |m: usize| lay.measure(b, p, m);
                 for m in 0..MEASURES.len() {
                     let (gv, rv) = (g(f(m)), reference[f(m)]);
                     let rel_scale = match m {

@@ -37,6 +37,9 @@ pub struct BenchSweep {
     /// Skip the CPU path.
     #[arg(long)]
     pub no_cpu: bool,
+    /// Timed repetitions of each path; the figure is their median (this machine's speed varies run to run).
+    #[arg(long, default_value_t = 5)]
+    pub repeat: usize,
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
@@ -73,28 +76,46 @@ impl Bench {
     }
 }
 
+fn median(sorted: &[f64]) -> f64 {
+    sorted[sorted.len() / 2]
+}
+
 impl BenchSweep {
+    /// Runs `f` `repeat` times; returns the sorted wall times and the last result.
+    fn timed<T>(&self, mut f: impl FnMut() -> anyhow::Result<T>) -> anyhow::Result<(Vec<f64>, T)> {
+        let mut times = Vec::new();
+        let mut last = None;
+        for _ in 0..self.repeat.max(1) {
+            let t = Instant::now();
+            last = Some(f()?);
+            times.push(t.elapsed().as_secs_f64());
+        }
+        times.sort_by(f64::total_cmp);
+        Ok((times, last.expect("at least one repetition")))
+    }
+
     pub fn run(self) -> anyhow::Result<()> {
         let mut out = serde_json::Map::new();
         if let Some(gpu) = Gpu::new(&self.gpu_opts)? {
             let spec = paper_spec(self.grid);
-            let mut engine = Engine::Gpu(Box::new(SweepKernel::new(&gpu, &spec)?));
+            let mut engine = Engine::Gpu(Box::new(SweepKernel::new(&gpu, &spec, false)?));
             // warm-up: pipeline compilation and first dispatch
             let warm = paper_spec(64);
             run(&warm, &mut engine, &mut [], false)?;
-            let t = Instant::now();
-            let res = run(&spec, &mut engine, &mut [], false)?;
-            let dt = t.elapsed().as_secs_f64();
+            let (times, passes) =
+                self.timed(|| run(&spec, &mut engine, &mut [], false).map(|r| r.passes))?;
             let configs = 2.0 * spec.cells() as f64;
             out.insert(
                 "gpu".into(),
                 json!({
-                    "configs_per_s": configs / dt,
+                    "configs_per_s": configs / median(&times),
+                    "best_configs_per_s": configs / times[0],
                     "adapter": gpu.describe(),
                     "grid": self.grid,
                     "configurations": configs,
-                    "elapsed_s": dt,
-                    "passes": res.passes,
+                    "elapsed_s": median(&times),
+                    "repeats": times.len(),
+                    "passes": passes,
                 }),
             );
         } else {
@@ -108,18 +129,18 @@ impl BenchSweep {
             let spec = paper_spec(self.cpu_grid);
             let mut engine = Engine::Cpu;
             run(&paper_spec(16), &mut engine, &mut [], false)?;
-            let t = Instant::now();
-            run(&spec, &mut engine, &mut [], false)?;
-            let dt = t.elapsed().as_secs_f64();
+            let (times, _) = self.timed(|| run(&spec, &mut engine, &mut [], false).map(|_| ()))?;
             let configs = 2.0 * spec.cells() as f64;
             out.insert(
                 "cpu".into(),
                 json!({
-                    "configs_per_s": configs / dt,
+                    "configs_per_s": configs / median(&times),
+                    "best_configs_per_s": configs / times[0],
                     "grid": self.cpu_grid,
                     "threads": rayon::current_num_threads(),
                     "configurations": configs,
-                    "elapsed_s": dt,
+                    "elapsed_s": median(&times),
+                    "repeats": times.len(),
                 }),
             );
         }
@@ -129,8 +150,10 @@ impl BenchSweep {
         } else {
             if let Some(g) = v.get("gpu").filter(|g| !g.is_null()) {
                 println!(
-                    "gpu: {:.2} M configurations/s on {} ({}² grid, {:.3} s)",
+                    "gpu: {:.2} M configurations/s (median of {}; best {:.2} M/s) on {} ({}² grid, {:.3} s)",
                     g["configs_per_s"].as_f64().unwrap_or(0.0) / 1e6,
+                    self.repeat,
+                    g["best_configs_per_s"].as_f64().unwrap_or(0.0) / 1e6,
                     g["adapter"].as_str().unwrap_or(""),
                     self.grid,
                     g["elapsed_s"].as_f64().unwrap_or(0.0)

@@ -308,11 +308,15 @@ impl Sweep {
         let mut writers = NpyFields::create(dir.path(), &r.spec, &r.fields)?;
         let (result, device, engine_name, chunk) = {
             let mut engine = match &gpu {
-                Some(g) => Engine::Gpu(Box::new(SweepKernel::new(g, &r.spec)?)),
+                Some(g) => Engine::Gpu(Box::new(SweepKernel::new(g, &r.spec, r.fields.any())?)),
                 None => Engine::Cpu,
             };
             let chunk = engine.max_chunk();
-            let res = crate::sweep::run(&r.spec, &mut engine, &mut [&mut writers], true)?;
+            let mut sinks: Vec<&mut dyn crate::sweep::ChunkSink> = Vec::new();
+            if r.fields.any() {
+                sinks.push(&mut writers);
+            }
+            let res = crate::sweep::run(&r.spec, &mut engine, &mut sinks, true)?;
             let device = match &gpu {
                 Some(g) => g.describe(),
                 None => super::cpu_device(),

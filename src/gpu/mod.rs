@@ -89,6 +89,8 @@ pub struct Gpu {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub adapter: AdapterSummary,
+    /// CPU or integrated adapter with mappable storage buffers: results are read in place, without a copy.
+    pub unified_memory: bool,
 }
 
 impl Gpu {
@@ -120,9 +122,20 @@ impl Gpu {
             return Ok(None);
         };
         let summary = summarize(&adapter);
+        let unified_memory = matches!(
+            adapter.get_info().device_type,
+            wgpu::DeviceType::Cpu | wgpu::DeviceType::IntegratedGpu
+        ) && adapter
+            .features()
+            .contains(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS);
+        let features = if unified_memory {
+            wgpu::Features::MAPPABLE_PRIMARY_BUFFERS
+        } else {
+            wgpu::Features::empty()
+        };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("forcesweep"),
-            required_features: wgpu::Features::empty(),
+            required_features: features,
             required_limits: adapter.limits(),
             ..Default::default()
         }))
@@ -131,6 +144,7 @@ impl Gpu {
             device,
             queue,
             adapter: summary,
+            unified_memory,
         }))
     }
 

@@ -9,7 +9,7 @@ use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
 use super::Gpu;
-use crate::sweep::{fields_per_branch, SweepSpec};
+use crate::sweep::{Layout, SweepSpec};
 
 /// The kernel source, specialised per arm by [`specialise`].
 pub const SHADER: &str = include_str!("../../shaders/sweep.wgsl");
@@ -67,7 +67,7 @@ pub struct GpuSweepParams {
     pub payload: f32,
     pub nan_bits: u32,
     pub inf_bits: u32,
-    pub _pad0: u32,
+    pub write_aux: u32,
     pub tip_target: [f32; 2],
     pub force_dir: [f32; 2],
     pub _pad1: u32,
@@ -91,16 +91,27 @@ pub struct SweepKernel<'g> {
     gpu: &'g Gpu,
     pipeline: wgpu::ComputePipeline,
     params: GpuSweepParams,
-    params_buf: wgpu::Buffer,
-    out_buf: wgpu::Buffer,
-    staging: wgpu::Buffer,
-    bind_group: wgpu::BindGroup,
-    fields: usize,
+    /// Two sets of buffers, so that one chunk computes while the previous one is reduced on the host.
+    slots: [Slot; 2],
+    layout: Layout,
     max_chunk: usize,
 }
 
+/// The buffers of one chunk in flight.
+struct Slot {
+    params_buf: wgpu::Buffer,
+    out_buf: wgpu::Buffer,
+    /// Where results are read back from: `out_buf` itself on unified memory, else a copy.
+    staging: Option<wgpu::Buffer>,
+    bind_group: wgpu::BindGroup,
+    /// The submission computing this slot's chunk, and the chunk's size.
+    pending: Option<(wgpu::SubmissionIndex, usize)>,
+}
+
 impl<'g> SweepKernel<'g> {
-    pub fn new(gpu: &'g Gpu, spec: &SweepSpec) -> anyhow::Result<Self> {
+    /// Compiles the kernel for `spec`'s arm and sizes its buffers; `aux` adds the valid masks and solved joints
+    /// to the output (needed for field files and validation, not for summaries).
+    pub fn new(gpu: &'g Gpu, spec: &SweepSpec, aux: bool) -> anyhow::Result<Self> {
         let n = spec.model.n();
         if n < 3 {
             bail!("the GPU sweep needs a redundant arm (at least 3 links), this one has {n}");
@@ -111,8 +122,11 @@ impl<'g> SweepKernel<'g> {
         if spec.points.is_empty() {
             bail!("a sweep needs at least one force point (--at or --body)");
         }
-        let fields = 2 * fields_per_branch(spec.points.len());
-        let bytes_per_cell = 4 * fields as u64;
+        let layout = Layout {
+            points: spec.points.len(),
+            aux,
+        };
+        let bytes_per_cell = 4 * layout.fields() as u64;
         let limits = gpu.device.limits();
         let cap = limits
             .max_storage_buffer_binding_size
@@ -161,6 +175,7 @@ impl<'g> SweepKernel<'g> {
         params.payload = spec.model.payload as f32;
         params.nan_bits = f32::NAN.to_bits();
         params.inf_bits = f32::INFINITY.to_bits();
+        params.write_aux = aux as u32;
         params.tip_target = [spec.target.x as f32, spec.target.y as f32];
         let d = spec.force_dir.normalize();
         params.force_dir = [d.x as f32, d.y as f32];
@@ -192,60 +207,85 @@ impl<'g> SweepKernel<'g> {
             })
             .collect();
         let dev = &gpu.device;
-        let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("sweep params"),
-            contents: bytemuck::bytes_of(&params),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        });
         let points_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("sweep points"),
             contents: bytemuck::cast_slice(&points),
             usage: wgpu::BufferUsages::STORAGE,
         });
         let out_size = max_chunk as u64 * bytes_per_cell;
-        let out_buf = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("sweep out"),
-            size: out_size,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let staging = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("sweep staging"),
-            size: out_size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bind_group = gpu.checked("binding the sweep buffers", || {
-            dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("sweep"),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: params_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: points_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: out_buf.as_entire_binding(),
-                    },
-                ],
+        let make_slot = || -> anyhow::Result<Slot> {
+            let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("sweep params"),
+                contents: bytemuck::bytes_of(&params),
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            });
+            let out_usage = if gpu.unified_memory {
+                // read the results where the kernel wrote them: no copy on CPU and integrated adapters
+                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::MAP_READ
+            } else {
+                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC
+            };
+            let out_buf = dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("sweep out"),
+                size: out_size,
+                usage: out_usage,
+                mapped_at_creation: false,
+            });
+            let staging = (!gpu.unified_memory).then(|| {
+                dev.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("sweep staging"),
+                    size: out_size,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            });
+            let bind_group = gpu.checked("binding the sweep buffers", || {
+                dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("sweep"),
+                    layout: &pipeline.get_bind_group_layout(0),
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: params_buf.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 1,
+                            resource: points_buf.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 2,
+                            resource: out_buf.as_entire_binding(),
+                        },
+                    ],
+                })
+            })?;
+            Ok(Slot {
+                params_buf,
+                out_buf,
+                staging,
+                bind_group,
+                pending: None,
             })
-        })?;
+        };
+        let slots = [make_slot()?, make_slot()?];
         Ok(SweepKernel {
             gpu,
             pipeline,
             params,
-            params_buf,
-            out_buf,
-            staging,
-            bind_group,
-            fields,
+            slots,
+            layout,
             max_chunk,
         })
+    }
+
+    /// The field layout of the results.
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
+
+    /// Lowers the chunk size (cells per dispatch and readback), e.g. to test that chunking changes nothing.
+    pub fn limit_chunk(&mut self, cells: usize) {
+        self.max_chunk = self.max_chunk.min(cells.max(1));
     }
 
     /// Largest number of cells one [`SweepKernel::compute`] call takes.
@@ -253,18 +293,16 @@ impl<'g> SweepKernel<'g> {
         self.max_chunk
     }
 
-    /// Computes cells `start .. start + cells` of the grid (flat C-order indices) into `out`, field-major:
-    /// `out[f * cells + c]` (the field order is documented in the shader header and [`crate::sweep`]).
-    pub fn compute(
-        &mut self,
-        spec: &SweepSpec,
-        start: u64,
-        cells: usize,
-        out: &mut Vec<f32>,
-    ) -> anyhow::Result<()> {
+    /// Starts computing cells `start .. start + cells` of the grid (flat C-order indices) in buffer slot
+    /// `slot` (0 or 1); [`SweepKernel::finish`] waits for it and reads it.
+    pub fn submit(&mut self, slot: usize, spec: &SweepSpec, start: u64, cells: usize) {
         assert!(
             cells > 0 && cells <= self.max_chunk,
             "chunk of {cells} cells"
+        );
+        assert!(
+            self.slots[slot].pending.is_none(),
+            "slot {slot} is still in flight"
         );
         let first = spec.grid.unravel(start as usize);
         for (k, i) in first.iter().enumerate() {
@@ -272,13 +310,14 @@ impl<'g> SweepKernel<'g> {
         }
         self.params.chunk_cells = cells as u32;
         let gpu = self.gpu;
+        let sl = &mut self.slots[slot];
         gpu.queue
-            .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
+            .write_buffer(&sl.params_buf, 0, bytemuck::bytes_of(&self.params));
         let groups = (cells as u32).div_ceil(WORKGROUP);
         let max_x = gpu.device.limits().max_compute_workgroups_per_dimension;
         let gx = groups.min(max_x);
         let gy = groups.div_ceil(gx);
-        let size = (cells * self.fields * 4) as u64;
+        let size = (cells * self.layout.fields() * 4) as u64;
         let mut enc = gpu
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -290,30 +329,60 @@ impl<'g> SweepKernel<'g> {
                 timestamp_writes: None,
             });
             pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.set_bind_group(0, &sl.bind_group, &[]);
             pass.dispatch_workgroups(gx, gy, 1);
         }
-        enc.copy_buffer_to_buffer(&self.out_buf, 0, &self.staging, 0, size);
-        gpu.queue.submit([enc.finish()]);
-        let slice = self.staging.slice(..size);
+        if let Some(staging) = &sl.staging {
+            enc.copy_buffer_to_buffer(&sl.out_buf, 0, staging, 0, size);
+        }
+        sl.pending = Some((gpu.queue.submit([enc.finish()]), cells));
+    }
+
+    /// Waits for the chunk in `slot` and hands its results to `f`, field-major: `data[field * cells + c]` in the
+    /// order of [`Layout`].
+    pub fn finish(
+        &mut self,
+        slot: usize,
+        f: &mut dyn FnMut(&[f32]) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        let gpu = self.gpu;
+        let sl = &mut self.slots[slot];
+        let (index, cells) = sl.pending.take().expect("finish() after submit()");
+        let size = (cells * self.layout.fields() * 4) as u64;
+        let read = sl.staging.as_ref().unwrap_or(&sl.out_buf);
+        let slice = read.slice(..size);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
         gpu.device
-            .poll(wgpu::PollType::wait_indefinitely())
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(index),
+                timeout: None,
+            })
             .context("waiting for the sweep kernel")?;
         rx.recv()
             .context("the GPU dropped the readback")?
             .context("mapping the sweep results")?;
-        {
+        let result = {
             let view = slice
                 .get_mapped_range()
                 .context("reading the sweep results")?;
-            out.clear();
-            out.extend_from_slice(bytemuck::cast_slice(&view));
-        }
-        self.staging.unmap();
-        Ok(())
+            f(bytemuck::cast_slice(&view))
+        };
+        read.unmap();
+        result
+    }
+
+    /// Computes one chunk and hands it to `f` (submit and finish in slot 0).
+    pub fn compute(
+        &mut self,
+        spec: &SweepSpec,
+        start: u64,
+        cells: usize,
+        f: &mut dyn FnMut(&[f32]) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        self.submit(0, spec, start, cells);
+        self.finish(0, f)
     }
 }

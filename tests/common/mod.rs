@@ -53,3 +53,20 @@ pub fn cases(seed: u64, count: usize) -> Vec<(Model, Vec<f64>)> {
 pub fn max_abs(m: &nalgebra::DMatrix<f64>) -> f64 {
     m.iter().fold(0.0, |a, v| a.max(v.abs()))
 }
+
+/// The GPU for a test. Without an adapter the test fails when `FORCESWEEP_REQUIRE_GPU=1` (CI sets it), and
+/// otherwise says loudly on stderr that it checked nothing.
+pub fn gpu() -> Option<forcesweep::gpu::Gpu> {
+    std::env::set_var("NODEVICE_SELECT", "1");
+    let g = forcesweep::gpu::Gpu::new(&Default::default()).expect("opening the GPU");
+    if g.is_none() {
+        if std::env::var("FORCESWEEP_REQUIRE_GPU").as_deref() == Ok("1") {
+            panic!(
+                "FORCESWEEP_REQUIRE_GPU=1 but {}",
+                forcesweep::gpu::NO_ADAPTER_HINT
+            );
+        }
+        eprintln!("GPU TEST NOT RUN: {}", forcesweep::gpu::NO_ADAPTER_HINT);
+    }
+    g
+}
