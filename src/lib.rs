@@ -8,6 +8,7 @@ pub mod cli;
 pub mod cpu;
 pub mod gpu;
 pub mod model;
+pub mod render;
 pub mod sweep;
 pub mod util;
 pub mod validate;

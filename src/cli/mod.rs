@@ -7,6 +7,8 @@ use crate::gpu::{Gpu, GpuOptions, NO_ADAPTER_HINT};
 pub mod bench;
 pub mod eval;
 pub mod info;
+pub mod paper;
+pub mod render;
 pub mod sweep;
 pub mod validate;
 
@@ -32,6 +34,10 @@ pub enum Command {
     Validate(validate::Validate),
     /// Throughput figures.
     Bench(bench::Bench),
+    /// The paper's figures 6–10 with an index.html.
+    Paper(paper::Paper),
+    /// PNGs of a sweep's fields.
+    Render(render::Render),
     /// The GPU adapters visible here.
     Info(info::Info),
 }
@@ -43,6 +49,8 @@ impl Cli {
             Command::Sweep(c) => c.run(),
             Command::Validate(c) => c.run(),
             Command::Bench(c) => c.run(),
+            Command::Paper(c) => c.run(),
+            Command::Render(c) => c.run(),
             Command::Info(c) => c.run(),
         }
     }

@@ -61,6 +61,15 @@ pub struct Sweep {
     /// Replace an existing output directory.
     #[arg(long)]
     pub force: bool,
+    /// Also draw the fields as PNGs (as `forcesweep render` does).
+    #[arg(long)]
+    pub png: bool,
+    /// With --png: colormap (viridis, magma, cividis).
+    #[arg(long, default_value = "viridis")]
+    pub cmap: String,
+    /// With --png: logarithmic colour scale.
+    #[arg(long)]
+    pub log: bool,
     #[command(flatten)]
     pub gpu_opts: GpuOptions,
 }
@@ -165,6 +174,13 @@ impl Sweep {
                     }
                 }
                 "cpu" => out.cpu |= flag("cpu")?,
+                "png" => out.png |= flag("png")?,
+                "log" => out.log |= flag("log")?,
+                "cmap" => {
+                    if out.cmap == "viridis" {
+                        out.cmap = t()?;
+                    }
+                }
                 "gpu" => out.gpu |= flag("gpu")?,
                 "force" => out.force |= flag("force")?,
                 _ => unreachable!("checked against CONFIG_KEYS"),
@@ -305,76 +321,93 @@ impl Sweep {
         let a = self.merged()?;
         let gpu = super::open_gpu(a.cpu, a.gpu, &a.gpu_opts)?;
         let dir = AtomicDir::create(&r.out, a.force)?;
-        let mut writers = NpyFields::create(dir.path(), &r.spec, &r.fields)?;
-        let (result, device, engine_name, chunk) = {
-            let mut engine = match &gpu {
-                Some(g) => Engine::Gpu(Box::new(SweepKernel::new(g, &r.spec, r.fields.any())?)),
-                None => Engine::Cpu,
+        let (result, device) = write_sweep(&r, gpu.as_ref(), dir.path(), true)?;
+        if a.png {
+            let render = super::render::Render {
+                dir: dir.path().to_path_buf(),
+                out: None,
+                cmap: a.cmap.clone(),
+                log: a.log,
+                cpu: a.cpu,
+                gpu: a.gpu,
+                gpu_opts: a.gpu_opts.clone(),
             };
-            let chunk = engine.max_chunk();
-            let mut sinks: Vec<&mut dyn crate::sweep::ChunkSink> = Vec::new();
-            if r.fields.any() {
-                sinks.push(&mut writers);
-            }
-            let res = crate::sweep::run(&r.spec, &mut engine, &mut sinks, true)?;
-            let device = match &gpu {
-                Some(g) => g.describe(),
-                None => super::cpu_device(),
-            };
-            let name = if gpu.is_some() { "gpu" } else { "cpu" };
-            (res, device, name, chunk)
-        };
-        let files: Vec<String> = writers
-            .files
-            .iter()
-            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
-            .collect();
-        writers.finish()?;
-        let summary = Summary {
-            forcesweep: env!("CARGO_PKG_VERSION"),
-            command: std::env::args().collect(),
-            input: Input {
-                arm_spec: &r.arm_spec,
-                arm: &r.spec.model,
-                target: [r.spec.target.x, r.spec.target.y],
-                grid: &r.spec.grid,
-                shape: r.spec.grid.shape(),
-                force_dir: [r.spec.force_dir.x, r.spec.force_dir.y],
-                indexing: "ij",
-            },
-            engine: engine_name,
-            device,
-            elapsed_s: result.elapsed_s,
-            cells: r.spec.cells(),
-            configurations: 2 * r.spec.cells(),
-            chunk_cells: chunk,
-            passes: result.passes,
-            files,
-            results: results_json(&r.spec, &result),
-        };
-        write_atomic(
-            &dir.path().join("summary.json"),
-            serde_json::to_string_pretty(&summary)?.as_bytes(),
-        )?;
-        write_atomic(
-            &dir.path().join("config.toml"),
-            toml::to_string(&r.config)?.as_bytes(),
-        )?;
-        write_atomic(
-            &dir.path().join("arm.toml"),
-            r.spec.model.to_toml().as_bytes(),
-        )?;
+            render.draw(gpu.as_ref())?;
+        }
         let out = dir.commit()?;
         eprintln!(
-            "sweep: {} cells × 2 branches × {} point(s) in {:.2} s on {} → {}",
+            "sweep: {} cells × 2 branches × {} point(s) in {:.2} s on {device} → {}",
             r.spec.cells(),
             r.spec.points.len(),
             result.elapsed_s,
-            summary.device,
             out.display()
         );
         Ok(())
     }
+}
+
+/// Runs a resolved sweep and writes its files (fields, summary.json, config.toml, arm.toml) into `dir`.
+/// Returns the result and the device's description.
+pub fn write_sweep(
+    r: &Resolved,
+    gpu: Option<&crate::gpu::Gpu>,
+    dir: &std::path::Path,
+    show_progress: bool,
+) -> anyhow::Result<(crate::sweep::SweepResult, String)> {
+    let mut writers = NpyFields::create(dir, &r.spec, &r.fields)?;
+    let mut engine = match gpu {
+        Some(g) => Engine::Gpu(Box::new(SweepKernel::new(g, &r.spec, r.fields.any())?)),
+        None => Engine::Cpu,
+    };
+    let chunk = engine.max_chunk();
+    let mut sinks: Vec<&mut dyn crate::sweep::ChunkSink> = Vec::new();
+    if r.fields.any() {
+        sinks.push(&mut writers);
+    }
+    let result = crate::sweep::run(&r.spec, &mut engine, &mut sinks, show_progress)?;
+    drop(engine);
+    let device = match gpu {
+        Some(g) => g.describe(),
+        None => super::cpu_device(),
+    };
+    let files: Vec<String> = writers
+        .files
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    writers.finish()?;
+    let summary = Summary {
+        forcesweep: env!("CARGO_PKG_VERSION"),
+        command: std::env::args().collect(),
+        input: Input {
+            arm_spec: &r.arm_spec,
+            arm: &r.spec.model,
+            target: [r.spec.target.x, r.spec.target.y],
+            grid: &r.spec.grid,
+            shape: r.spec.grid.shape(),
+            force_dir: [r.spec.force_dir.x, r.spec.force_dir.y],
+            indexing: "ij",
+        },
+        engine: if gpu.is_some() { "gpu" } else { "cpu" },
+        device: device.clone(),
+        elapsed_s: result.elapsed_s,
+        cells: r.spec.cells(),
+        configurations: 2 * r.spec.cells(),
+        chunk_cells: chunk,
+        passes: result.passes,
+        files,
+        results: results_json(&r.spec, &result),
+    };
+    write_atomic(
+        &dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    write_atomic(
+        &dir.join("config.toml"),
+        toml::to_string(&r.config)?.as_bytes(),
+    )?;
+    write_atomic(&dir.join("arm.toml"), r.spec.model.to_toml().as_bytes())?;
+    Ok((result, device))
 }
 
 #[derive(Serialize)]

@@ -1,0 +1,449 @@
+//! Figures from sweep outputs: a heatmap with its colorbar, contour ψ ≤ 1.2 ψ_min, × at the minimum and the arm
+//! at the optimum; and the side-by-side J⁺ | J̄ panel of the paper's Fig. 7. Used by `forcesweep render`,
+//! `sweep --png` and `forcesweep paper`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+use nalgebra::Vector2;
+
+use super::canvas::{Canvas, HAlign, VAlign, BLACK, GREY};
+use super::colormap::Colormap;
+use super::heatmap::{
+    draw_colorbar, draw_heatmap, fmt_num, Field, HeatStyle, PlotRect, Renderer, Scale,
+};
+use super::plots::{arm_extent, draw_arm, ArmStyle, View};
+use crate::cpu::BodyPoint;
+use crate::model::Model;
+use crate::sweep::MEASURES;
+
+/// How a measure is named on a figure.
+pub fn measure_label(m: &str) -> &'static str {
+    match m {
+        "psi_pinv" => "ψ, J^{+}",
+        "psi_dyn" => "ψ, J\\bar",
+        "psi_f_pinv" => "ψ_{F}, J^{+}",
+        "psi_f_dyn" => "ψ_{F}, J\\bar",
+        "s" => "s",
+        _ => "value",
+    }
+}
+
+/// A sweep's output directory, opened for drawing.
+pub struct SweepDir {
+    pub dir: PathBuf,
+    pub summary: serde_json::Value,
+    pub model: Model,
+    pub shape: Vec<usize>,
+    pub axes: Vec<(f64, f64)>,
+    pub target: Vector2<f64>,
+    pub force_dir: Vector2<f64>,
+}
+
+impl SweepDir {
+    pub fn open(dir: &Path) -> anyhow::Result<SweepDir> {
+        let text = std::fs::read_to_string(dir.join("summary.json"))
+            .with_context(|| format!("{}: not a sweep output (no summary.json)", dir.display()))?;
+        let summary: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{}/summary.json", dir.display()))?;
+        let model = Model::from_toml_file(&dir.join("arm.toml"))?;
+        let input = &summary["input"];
+        let shape: Vec<usize> =
+            serde_json::from_value(input["shape"].clone()).context("summary.json: input.shape")?;
+        let axes: Vec<(f64, f64)> = input["grid"]["axes"]
+            .as_array()
+            .context("summary.json: input.grid.axes")?
+            .iter()
+            .map(|a| {
+                (
+                    a["lo"].as_f64().unwrap_or(0.0),
+                    a["hi"].as_f64().unwrap_or(0.0),
+                )
+            })
+            .collect();
+        let v2 = |v: &serde_json::Value| -> anyhow::Result<Vector2<f64>> {
+            let a: [f64; 2] =
+                serde_json::from_value(v.clone()).context("summary.json: a 2-vector")?;
+            Ok(Vector2::new(a[0], a[1]))
+        };
+        Ok(SweepDir {
+            dir: dir.to_path_buf(),
+            target: v2(&input["target"])?,
+            force_dir: v2(&input["force_dir"])?,
+            summary,
+            model,
+            shape,
+            axes,
+        })
+    }
+
+    /// The statistics object of (point, branch, measure) in summary.json.
+    pub fn stat(&self, point: usize, branch: &str, measure: &str) -> &serde_json::Value {
+        &self.summary["results"][point][branch][measure]
+    }
+
+    /// The force point k.
+    pub fn point(&self, k: usize) -> anyhow::Result<BodyPoint> {
+        let r = &self.summary["results"][k];
+        let link = r["link"]
+            .as_u64()
+            .context("summary.json: results[k].link")? as usize;
+        Ok(BodyPoint {
+            link: link - 1,
+            dist: r["dist"]
+                .as_f64()
+                .context("summary.json: results[k].dist")?,
+        })
+    }
+
+    pub fn points(&self) -> usize {
+        self.summary["results"].as_array().map_or(0, |a| a.len())
+    }
+
+    /// A 2-D field over (q1, q2): the whole grid for a 4-link arm, else the slice through `at` (a grid
+    /// multi-index) along q3…q_{n−2}.
+    pub fn field(
+        &self,
+        branch: &str,
+        measure: &str,
+        point: usize,
+        at: &[usize],
+    ) -> anyhow::Result<Field> {
+        let path = self.dir.join(format!("{branch}_{measure}_p{point}.npy"));
+        let file = std::fs::File::open(&path)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        let npy = npyz::NpyFile::new(std::io::BufReader::new(file))
+            .with_context(|| format!("{}: not an .npy file", path.display()))?;
+        let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
+        if shape.len() < 2 {
+            bail!(
+                "{}: a heatmap needs at least two free joints",
+                path.display()
+            );
+        }
+        let data: Vec<f32> = npy
+            .into_vec()
+            .with_context(|| format!("reading {}", path.display()))?;
+        let (ni, nj) = (shape[0], shape[1]);
+        let rest: usize = shape[2..].iter().product();
+        let mut offset = 0;
+        for (k, &s) in shape.iter().enumerate().skip(2) {
+            offset = offset * s + at.get(k).copied().unwrap_or(0);
+        }
+        let values = (0..ni * nj).map(|c| data[c * rest + offset]).collect();
+        Ok(Field {
+            values,
+            ni,
+            nj,
+            x: self.axes[0],
+            y: self.axes[1],
+        })
+    }
+}
+
+/// The value below which `frac` of the finite values lie.
+pub fn percentile(values: &[f32], frac: f64) -> Option<f32> {
+    let mut v: Vec<f32> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f32::total_cmp);
+    Some(v[((v.len() - 1) as f64 * frac).round() as usize])
+}
+
+/// The default style of a measure's map: from its minimum to its 99.5th percentile (higher values saturate),
+/// with the contour at 1.2 × the minimum.
+pub fn default_style(f: &Field, cmap: Colormap, scale: Scale) -> Option<HeatStyle> {
+    let (lo, _) = f.finite_range()?;
+    let mut hi = percentile(&f.values, 0.995)?;
+    if hi.is_nan() || hi <= lo {
+        hi = lo + lo.abs().max(1e-6) * 1e-3;
+    }
+    let lo = if scale == Scale::Log && lo <= 0.0 {
+        hi * 1e-4
+    } else {
+        lo
+    };
+    Some(HeatStyle {
+        cmap,
+        vmin: lo,
+        vmax: hi,
+        scale,
+        levels: vec![1.2 * f.finite_range()?.0],
+    })
+}
+
+/// One map with its arm: the content of a heatmap figure.
+#[derive(Clone)]
+pub struct MapPanel {
+    pub title: String,
+    pub field: Field,
+    pub style: HeatStyle,
+    pub markers: Vec<(f64, f64)>,
+    pub colorbar_label: String,
+    /// The arm at the optimum, with its caption.
+    pub arm: Option<(Vec<f64>, ArmStyle, String)>,
+}
+
+const PLOT: u32 = 440;
+
+/// A figure of one map: heatmap, colorbar and (if given) the arm at the optimum beside it.
+pub fn map_figure(
+    model: &Model,
+    p: &MapPanel,
+    renderer: &Renderer,
+    note: &str,
+) -> anyhow::Result<Canvas> {
+    let w = if p.arm.is_some() { 1000 } else { 660 };
+    let mut c = Canvas::new(w, 600);
+    c.text(
+        &p.title,
+        w as f32 / 2.0,
+        24.0,
+        17.0,
+        BLACK,
+        HAlign::Center,
+        VAlign::Middle,
+    );
+    let r = plot_rect(&p.field, 90.0, 66.0);
+    draw_heatmap(
+        &mut c,
+        &r,
+        &p.field,
+        &p.style,
+        renderer,
+        &p.markers,
+        ("q_{1} (rad)", "q_{2} (rad)"),
+    )?;
+    draw_colorbar(
+        &mut c,
+        556.0,
+        66.0,
+        20,
+        PLOT,
+        &p.style,
+        renderer,
+        &p.colorbar_label,
+    )?;
+    if let Some((q, style, caption)) = &p.arm {
+        let pts = arm_extent(model, q, style);
+        let v = View::fit(660.0, 66.0, 320.0, PLOT as f32, &pts);
+        draw_arm(&mut c, &v, model, q, style);
+        c.text(
+            caption,
+            820.0,
+            66.0 + PLOT as f32 + 22.0,
+            14.0,
+            BLACK,
+            HAlign::Center,
+            VAlign::Middle,
+        );
+    }
+    c.text(
+        note,
+        20.0,
+        588.0,
+        13.0,
+        GREY,
+        HAlign::Left,
+        VAlign::Baseline,
+    );
+    Ok(c)
+}
+
+fn plot_rect(f: &Field, x: f32, y: f32) -> PlotRect {
+    PlotRect {
+        x,
+        y,
+        w: PLOT,
+        h: PLOT,
+        x_range: f.x_extent(),
+        y_range: f.y_extent(),
+    }
+}
+
+/// Two maps side by side on one colour scale (the paper's Fig. 7: ψ for J⁺ and for J̄).
+pub fn pair_figure(
+    title: &str,
+    a: &MapPanel,
+    b: &MapPanel,
+    colorbar_label: &str,
+    renderer: &Renderer,
+    note: &str,
+) -> anyhow::Result<Canvas> {
+    let mut c = Canvas::new(1200, 600);
+    c.text(
+        title,
+        600.0,
+        24.0,
+        17.0,
+        BLACK,
+        HAlign::Center,
+        VAlign::Middle,
+    );
+    let style = HeatStyle {
+        vmin: a.style.vmin.min(b.style.vmin),
+        vmax: a.style.vmax.max(b.style.vmax),
+        ..a.style.clone()
+    };
+    for (k, p) in [a, b].iter().enumerate() {
+        let x = 90.0 + 540.0 * k as f32;
+        let r = plot_rect(&p.field, x, 66.0);
+        let st = HeatStyle {
+            levels: p.style.levels.clone(),
+            ..style.clone()
+        };
+        draw_heatmap(
+            &mut c,
+            &r,
+            &p.field,
+            &st,
+            renderer,
+            &p.markers,
+            ("q_{1} (rad)", "q_{2} (rad)"),
+        )?;
+        c.text(
+            &p.title,
+            x + PLOT as f32 / 2.0,
+            56.0,
+            15.0,
+            BLACK,
+            HAlign::Center,
+            VAlign::Baseline,
+        );
+    }
+    draw_colorbar(
+        &mut c,
+        1100.0,
+        66.0,
+        20,
+        PLOT,
+        &style,
+        renderer,
+        colorbar_label,
+    )?;
+    c.text(
+        note,
+        20.0,
+        588.0,
+        13.0,
+        GREY,
+        HAlign::Left,
+        VAlign::Baseline,
+    );
+    Ok(c)
+}
+
+/// The map of (branch, measure, point) of a sweep directory, with the minimum and the arm there.
+pub fn map_panel(
+    sd: &SweepDir,
+    branch: &str,
+    measure: &str,
+    k: usize,
+    cmap: Colormap,
+    scale: Scale,
+) -> anyhow::Result<Option<MapPanel>> {
+    let st = sd.stat(k, branch, measure);
+    let argmin: Vec<usize> = serde_json::from_value(st["argmin"].clone()).unwrap_or_default();
+    if argmin.is_empty() {
+        return Ok(None);
+    }
+    let field = sd.field(branch, measure, k, &argmin)?;
+    let Some(style) = default_style(&field, cmap, scale) else {
+        return Ok(None);
+    };
+    let q: Vec<f64> = serde_json::from_value(st["q_at_min"].clone()).unwrap_or_default();
+    let min = st["min"].as_f64().unwrap_or(f64::NAN);
+    let point = sd.point(k)?;
+    let marker = (
+        q.first().copied().unwrap_or(0.0),
+        q.get(1).copied().unwrap_or(0.0),
+    );
+    let label = measure_label(measure);
+    let slice = if sd.shape.len() > 2 {
+        format!(
+            " (slice through the minimum along q3…q{})",
+            sd.model.n() - 2
+        )
+    } else {
+        String::new()
+    };
+    Ok(Some(MapPanel {
+        title: format!(
+            "{label}, A_{{F}} on link {} at {} m, branch {branch}{slice}",
+            point.link + 1,
+            fmt_num(point.dist)
+        ),
+        colorbar_label: label.to_string(),
+        arm: Some((
+            q.clone(),
+            ArmStyle {
+                force: Some((point, sd.force_dir)),
+                target: Some(sd.target),
+                ..ArmStyle::default()
+            },
+            format!(
+                "minimum {} at q = [{}]",
+                fmt_num(min),
+                q.iter()
+                    .map(|v| format!("{v:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        )),
+        field,
+        style,
+        markers: vec![marker],
+    }))
+}
+
+/// Renders every field of a sweep directory: one PNG per measure, branch and point (`{branch}_{measure}_p{k}.png`),
+/// and the J⁺ | J̄ panel of ψ (`panel_psi_{branch}_p{k}.png`). Returns the files written.
+pub fn render_dir(
+    sd: &SweepDir,
+    out: &Path,
+    renderer: &Renderer,
+    cmap: Colormap,
+    scale: Scale,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let device = sd.summary["device"].as_str().unwrap_or("?");
+    let note = format!("sweep on {device}; heatmaps drawn on the {} path; grey hatch: outside the redundant space; white contour: 1.2 × minimum", renderer.name());
+    for k in 0..sd.points() {
+        for branch in ["plus", "minus"] {
+            let mut panels = std::collections::HashMap::new();
+            for m in MEASURES {
+                if !sd.dir.join(format!("{branch}_{m}_p{k}.npy")).exists() {
+                    continue;
+                }
+                let Some(p) = map_panel(sd, branch, m, k, cmap, scale)? else {
+                    continue;
+                };
+                let path = out.join(format!("{branch}_{m}_p{k}.png"));
+                map_figure(&sd.model, &p, renderer, &note)?.save(&path)?;
+                files.push(path);
+                panels.insert(m, p);
+            }
+            if let (Some(a), Some(b)) = (panels.get("psi_pinv"), panels.get("psi_dyn")) {
+                let path = out.join(format!("panel_psi_{branch}_p{k}.png"));
+                let point = sd.point(k)?;
+                let title = format!(
+                    "ψ for J^{{+}} (left) and J\\bar (right), A_{{F}} on link {} at {} m, branch {branch}",
+                    point.link + 1,
+                    fmt_num(point.dist)
+                );
+                let pa = MapPanel {
+                    title: "J^{+}".into(),
+                    ..a.clone()
+                };
+                let pb = MapPanel {
+                    title: "J\\bar".into(),
+                    ..b.clone()
+                };
+                pair_figure(&title, &pa, &pb, "ψ", renderer, &note)?.save(&path)?;
+                files.push(path);
+            }
+        }
+    }
+    Ok(files)
+}

@@ -1,0 +1,300 @@
+//! Arm drawings, polar plots of ψ_F and line charts, drawn on a [`Canvas`].
+
+use nalgebra::Vector2;
+
+use super::canvas::{Canvas, HAlign, Rgb, VAlign, BLACK, BLUE, GREY, LIGHT_GREY, RED};
+use super::heatmap::{draw_axes, fmt_num, PlotRect};
+use crate::cpu::kinematics::{joint_positions, point, BodyPoint};
+use crate::model::Model;
+
+/// Maps world coordinates (m, y up) into a pixel box, preserving the aspect ratio.
+#[derive(Debug, Clone, Copy)]
+pub struct View {
+    pub x: f32,
+    pub y: f32,
+    pub w: f32,
+    pub h: f32,
+    center: (f64, f64),
+    scale: f64,
+}
+
+impl View {
+    /// A view of the box (x, y, w, h) that shows every point of `pts` with a margin.
+    pub fn fit(x: f32, y: f32, w: f32, h: f32, pts: &[Vector2<f64>]) -> View {
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for p in pts {
+            x0 = x0.min(p.x);
+            x1 = x1.max(p.x);
+            y0 = y0.min(p.y);
+            y1 = y1.max(p.y);
+        }
+        let span = (x1 - x0).max(y1 - y0).max(0.5);
+        let (x0, x1, y0, y1) = (
+            x0 - 0.12 * span,
+            x1 + 0.12 * span,
+            y0 - 0.12 * span,
+            y1 + 0.12 * span,
+        );
+        let scale = (w as f64 / (x1 - x0)).min(h as f64 / (y1 - y0));
+        View {
+            x,
+            y,
+            w,
+            h,
+            center: ((x0 + x1) / 2.0, (y0 + y1) / 2.0),
+            scale,
+        }
+    }
+
+    pub fn px(&self, p: Vector2<f64>) -> (f32, f32) {
+        (
+            self.x + self.w / 2.0 + ((p.x - self.center.0) * self.scale) as f32,
+            self.y + self.h / 2.0 - ((p.y - self.center.1) * self.scale) as f32,
+        )
+    }
+
+    /// Pixels per metre.
+    pub fn scale(&self) -> f32 {
+        self.scale as f32
+    }
+}
+
+/// What to draw with an arm.
+#[derive(Debug, Clone)]
+pub struct ArmStyle {
+    pub color: Rgb,
+    pub width: f32,
+    /// A force F₀ (N) at a body point, drawn as an arrow pushing on it.
+    pub force: Option<(BodyPoint, Vector2<f64>)>,
+    /// The task target, drawn as a red ring.
+    pub target: Option<Vector2<f64>>,
+}
+
+impl Default for ArmStyle {
+    fn default() -> Self {
+        ArmStyle {
+            color: BLUE,
+            width: 5.0,
+            force: None,
+            target: None,
+        }
+    }
+}
+
+/// The points a drawing of `q` must show (joints, target, the tail of the force arrow).
+pub fn arm_extent(model: &Model, q: &[f64], style: &ArmStyle) -> Vec<Vector2<f64>> {
+    let mut pts = joint_positions(model, q);
+    if let Some(t) = style.target {
+        pts.push(t);
+    }
+    if let Some((at, f)) = style.force {
+        let a = point(model, q, at);
+        pts.push(a - f.normalize() * 0.35 * model.reach() / model.n() as f64 * 2.0);
+    }
+    pts
+}
+
+/// Draws the arm at `q`: base, links, joints, and optionally the target and the force arrow at A_F.
+pub fn draw_arm(c: &mut Canvas, v: &View, model: &Model, q: &[f64], style: &ArmStyle) {
+    let p = joint_positions(model, q);
+    let base = v.px(p[0]);
+    c.polygon(
+        &[
+            base,
+            (base.0 - 10.0, base.1 + 14.0),
+            (base.0 + 10.0, base.1 + 14.0),
+        ],
+        GREY,
+    );
+    c.line(
+        base.0 - 16.0,
+        base.1 + 14.0,
+        base.0 + 16.0,
+        base.1 + 14.0,
+        2.0,
+        GREY,
+    );
+    let pts: Vec<(f32, f32)> = p.iter().map(|&x| v.px(x)).collect();
+    c.polyline(&pts, style.width, style.color, false);
+    for (k, &(x, y)) in pts.iter().enumerate() {
+        let last = k + 1 == pts.len();
+        let r = if last {
+            style.width * 0.9
+        } else {
+            style.width * 0.8
+        };
+        c.circle(
+            x,
+            y,
+            r,
+            Some(if last { style.color } else { [255, 255, 255] }),
+            Some((1.5, style.color)),
+        );
+    }
+    if let Some(t) = style.target {
+        let (x, y) = v.px(t);
+        c.circle(x, y, 9.0, None, Some((2.0, RED)));
+        c.circle(x, y, 2.5, Some(RED), None);
+    }
+    if let Some((at, f)) = style.force {
+        let a = point(model, q, at);
+        let len = 0.35 * model.reach() / model.n() as f64 * 2.0;
+        let tail = a - f.normalize() * len;
+        let (x0, y0) = v.px(tail);
+        let (x1, y1) = v.px(a);
+        c.arrow(x0, y0, x1, y1, 3.0, RED);
+        c.text(
+            "F_{0}",
+            x0,
+            y0 - 6.0,
+            15.0,
+            RED,
+            HAlign::Center,
+            VAlign::Baseline,
+        );
+    }
+}
+
+/// One curve of a polar plot: radius r(θ) over θ.
+pub struct PolarCurve<'a> {
+    pub theta: &'a [f64],
+    pub r: &'a [f64],
+    pub color: Rgb,
+    pub width: f32,
+}
+
+/// A polar plot centred at (cx, cy) with `rpx` pixels for radius `rmax`: rings, the curves, reference circles
+/// and rays (directions θ).
+pub fn draw_polar(
+    c: &mut Canvas,
+    cx: f32,
+    cy: f32,
+    rpx: f32,
+    rmax: f64,
+    curves: &[PolarCurve],
+    circles: &[(f64, Rgb)],
+    rays: &[(f64, Rgb)],
+) {
+    let k = rpx as f64 / rmax;
+    for frac in [0.25, 0.5, 0.75, 1.0] {
+        c.circle(
+            cx,
+            cy,
+            (frac * rpx as f64) as f32,
+            None,
+            Some((1.0, LIGHT_GREY)),
+        );
+    }
+    c.line(cx - rpx, cy, cx + rpx, cy, 1.0, LIGHT_GREY);
+    c.line(cx, cy - rpx, cx, cy + rpx, 1.0, LIGHT_GREY);
+    c.text(
+        &fmt_num(rmax),
+        cx + rpx + 4.0,
+        cy - 4.0,
+        12.0,
+        GREY,
+        HAlign::Left,
+        VAlign::Baseline,
+    );
+    for cu in curves {
+        let pts: Vec<(f32, f32)> = cu
+            .theta
+            .iter()
+            .zip(cu.r)
+            .map(|(&t, &r)| (cx + (r * t.cos() * k) as f32, cy - (r * t.sin() * k) as f32))
+            .collect();
+        c.polyline(&pts, cu.width, cu.color, true);
+    }
+    // the bounding circles on top, so that a curve lying on one leaves both visible
+    for &(r, col) in circles {
+        c.circle(cx, cy, (r * k) as f32, None, Some((1.5, col)));
+    }
+    for &(th, col) in rays {
+        c.arrow(
+            cx,
+            cy,
+            cx + (th.cos() * rpx as f64) as f32,
+            cy - (th.sin() * rpx as f64) as f32,
+            1.5,
+            col,
+        );
+    }
+}
+
+/// One line of a chart.
+pub struct Series<'a> {
+    pub x: &'a [f64],
+    pub y: &'a [f64],
+    pub color: Rgb,
+    pub label: &'a str,
+}
+
+/// A shaded band between `lo` and `hi` over `x`.
+pub struct Band<'a> {
+    pub x: &'a [f64],
+    pub lo: &'a [f64],
+    pub hi: &'a [f64],
+    pub color: Rgb,
+}
+
+/// A line chart in `r` with numeric axes, an optional shaded band (x, lo, hi), vertical guide lines and a legend.
+pub fn draw_lines(
+    c: &mut Canvas,
+    r: &PlotRect,
+    series: &[Series],
+    band: Option<Band>,
+    vlines: &[f64],
+    labels: (&str, &str),
+) {
+    if let Some(Band {
+        x,
+        lo,
+        hi,
+        color: col,
+    }) = band
+    {
+        let mut poly: Vec<(f32, f32)> = x.iter().zip(hi).map(|(&a, &b)| r.to_px(a, b)).collect();
+        poly.extend(x.iter().zip(lo).rev().map(|(&a, &b)| r.to_px(a, b)));
+        if poly.len() >= 3 {
+            c.polygon(&poly, col);
+        }
+    }
+    for &xv in vlines {
+        let (px, _) = r.to_px(xv, r.y_range.0);
+        c.line(px, r.y, px, r.y + r.h as f32, 1.0, LIGHT_GREY);
+    }
+    for s in series {
+        let pts: Vec<(f32, f32)> = s.x.iter().zip(s.y).map(|(&a, &b)| r.to_px(a, b)).collect();
+        c.polyline(&pts, 2.0, s.color, false);
+        for &(x, y) in &pts {
+            c.circle(x, y, 2.5, Some(s.color), None);
+        }
+    }
+    draw_axes(c, r, labels.0, labels.1, false);
+    let mut ly = r.y + 14.0;
+    for s in series {
+        c.line(
+            r.x + r.w as f32 - 150.0,
+            ly,
+            r.x + r.w as f32 - 126.0,
+            ly,
+            2.5,
+            s.color,
+        );
+        c.text(
+            s.label,
+            r.x + r.w as f32 - 120.0,
+            ly,
+            14.0,
+            BLACK,
+            HAlign::Left,
+            VAlign::Middle,
+        );
+        ly += 20.0;
+    }
+}
