@@ -9,6 +9,7 @@ pub mod cpu;
 pub mod gpu;
 pub mod model;
 pub mod render;
+pub mod sim;
 pub mod sweep;
 pub mod util;
 pub mod validate;

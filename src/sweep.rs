@@ -821,3 +821,28 @@ pub fn results_json(spec: &SweepSpec, res: &SweepResult) -> Vec<PointJson> {
         })
         .collect()
 }
+
+/// One field of a sweep (branch `b`, point `p`, measure `m`) collected into memory in C order — for maps drawn
+/// beside other results (e.g. the s map under a simulated path). Needs the engine's layout to hold the field.
+pub fn collect_field(
+    spec: &SweepSpec,
+    engine: &mut Engine,
+    b: usize,
+    p: usize,
+    m: usize,
+) -> anyhow::Result<Vec<f32>> {
+    spec.validate()?;
+    let lay = engine.layout(spec);
+    let mut out = vec![f32::NAN; spec.cells()];
+    for_each_chunk(
+        spec,
+        engine,
+        &ProgressBar::hidden(),
+        |start, cells, data| {
+            out[start as usize..start as usize + cells]
+                .copy_from_slice(&data[lay.measure(b, p, m) * cells..][..cells]);
+            Ok(())
+        },
+    )?;
+    Ok(out)
+}

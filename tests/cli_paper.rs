@@ -32,6 +32,9 @@ const FIGURES: &[&str] = &[
     "fig9_s.png",
     "fig10_maps.png",
     "fig10_spread.png",
+    "hold/fig11_run.png",
+    "hold/fig12_path.png",
+    "line/fig13_line.png",
 ];
 
 #[test]

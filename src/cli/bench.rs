@@ -24,6 +24,62 @@ pub enum What {
     /// Configurations per second of the paper sweep (cells × 2 branches / wall time; one force point, all five
     /// measures and the summary reductions; warm-up excluded).
     Sweep(BenchSweep),
+    /// Rollout-steps per second of the single-threaded f64 closed loop (paper-hold with k_g = −20 from t = 0,
+    /// so ∇s and φ̇ are evaluated at every step).
+    Simulate(BenchSimulate),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchSimulate {
+    /// Simulated seconds (1 ms steps).
+    #[arg(long, default_value_t = 1.0)]
+    pub seconds: f64,
+    /// Timed repetitions; the figure is their median.
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl BenchSimulate {
+    pub fn run(self) -> anyhow::Result<()> {
+        use crate::sim::{GainStep, Sim, SimConfig};
+        let cfg = SimConfig {
+            duration: self.seconds,
+            gain: vec![GainStep { t: 0.0, kg: -20.0 }],
+            ..SimConfig::paper_hold()
+        };
+        let sim = Sim::new(&cfg)?;
+        let mut times = Vec::new();
+        let mut steps = 0;
+        for _ in 0..self.repeat.max(1) {
+            let t = Instant::now();
+            let res = crate::sim::run(&sim, 1000);
+            times.push(t.elapsed().as_secs_f64());
+            steps = res.steps;
+        }
+        times.sort_by(f64::total_cmp);
+        let v = json!({
+            "cpu": {
+                "steps_per_s": steps as f64 / median(&times),
+                "best_steps_per_s": steps as f64 / times[0],
+                "steps": steps,
+                "threads": 1,
+                "controller": "eq. 33, J̄, ∇s and φ̇ by central differences every step",
+            }
+        });
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        } else {
+            println!(
+                "simulate: {:.0} steps/s (median of {}; best {:.0}) on one core, f64, full controller every step",
+                v["cpu"]["steps_per_s"].as_f64().unwrap_or(0.0),
+                times.len(),
+                v["cpu"]["best_steps_per_s"].as_f64().unwrap_or(0.0)
+            );
+        }
+        Ok(())
+    }
 }
 
 #[derive(Debug, Args)]
@@ -72,6 +128,7 @@ impl Bench {
     pub fn run(self) -> anyhow::Result<()> {
         match self.what {
             What::Sweep(b) => b.run(),
+            What::Simulate(b) => b.run(),
         }
     }
 }

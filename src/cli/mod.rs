@@ -9,6 +9,7 @@ pub mod eval;
 pub mod info;
 pub mod paper;
 pub mod render;
+pub mod simulate;
 pub mod sweep;
 pub mod validate;
 
@@ -30,6 +31,8 @@ pub enum Command {
     Eval(eval::Eval),
     /// ψ, ψ_F and s over a grid of the redundant space (GPU, or --cpu).
     Sweep(sweep::Sweep),
+    /// Closed-loop runs of the eq. 33 controller under external forces (f64 reference path).
+    Simulate(simulate::Simulate),
     /// GPU kernels against the f64 reference on random arms.
     Validate(validate::Validate),
     /// Throughput figures.
@@ -47,6 +50,7 @@ impl Cli {
         match self.command {
             Command::Eval(c) => c.run(),
             Command::Sweep(c) => c.run(),
+            Command::Simulate(c) => c.run(),
             Command::Validate(c) => c.run(),
             Command::Bench(c) => c.run(),
             Command::Paper(c) => c.run(),

@@ -7,9 +7,11 @@
 //! - [`inverse`]: J⁺ (26), J_W⁺ (27), J̄ (28) and the null-space projector N = I − J#J.
 //! - [`measures`]: F_eq (10), τ_eq (11), ψ_F (16), ψ (18), s (31), H_R, the Lemma 2 / Lemma 3 predicates, and
 //!   [`measures::evaluate`], everything at one configuration.
+//! - [`control`]: the controller of eq. 33 with null-space gradient projection of s (eqs. 39–40).
 //! - [`integrate`]: fixed-step RK4 with the input held over the step.
 //! - [`ik`]: the redundant space 𝒜: grids over q1…q_{n−2} and the two-link closure of the last two joints.
 
+pub mod control;
 pub mod dynamics;
 pub mod ik;
 pub mod integrate;

@@ -10,3 +10,4 @@ pub mod colormap;
 pub mod figures;
 pub mod heatmap;
 pub mod plots;
+pub mod simfig;

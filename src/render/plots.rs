@@ -232,6 +232,8 @@ pub struct Series<'a> {
     pub y: &'a [f64],
     pub color: Rgb,
     pub label: &'a str,
+    /// A dot at every sample (for sparse data).
+    pub dots: bool,
 }
 
 /// A shaded band between `lo` and `hi` over `x`.
@@ -271,24 +273,24 @@ pub fn draw_lines(
     for s in series {
         let pts: Vec<(f32, f32)> = s.x.iter().zip(s.y).map(|(&a, &b)| r.to_px(a, b)).collect();
         c.polyline(&pts, 2.0, s.color, false);
-        for &(x, y) in &pts {
-            c.circle(x, y, 2.5, Some(s.color), None);
+        if s.dots {
+            for &(x, y) in &pts {
+                c.circle(x, y, 2.5, Some(s.color), None);
+            }
         }
     }
     draw_axes(c, r, labels.0, labels.1, false);
+    let widest = series
+        .iter()
+        .map(|s| c.text_width(s.label, 14.0))
+        .fold(0.0, f32::max);
+    let lx = r.x + r.w as f32 - widest - 44.0;
     let mut ly = r.y + 14.0;
     for s in series {
-        c.line(
-            r.x + r.w as f32 - 150.0,
-            ly,
-            r.x + r.w as f32 - 126.0,
-            ly,
-            2.5,
-            s.color,
-        );
+        c.line(lx, ly, lx + 24.0, ly, 2.5, s.color);
         c.text(
             s.label,
-            r.x + r.w as f32 - 120.0,
+            lx + 30.0,
             ly,
             14.0,
             BLACK,

@@ -1,0 +1,367 @@
+//! Figures of closed-loop runs: ‖e‖(t) and s(t) with the switch times and arm snapshots (the paper's Fig. 11), the
+//! joint path over the s map of the redundant space (Fig. 12), and two runs side by side (Fig. 13).
+
+use nalgebra::Vector2;
+
+use super::canvas::{Canvas, HAlign, Rgb, VAlign, BLACK, BLUE, GREY, ORANGE, RED};
+use super::figures::default_style;
+use super::heatmap::{draw_colorbar, draw_heatmap, fmt_num, Field, PlotRect, Renderer};
+use super::plots::{arm_extent, draw_arm, draw_lines, ArmStyle, Series, View};
+use crate::sim::{Sim, SimResult};
+
+/// The state of a run nearest to time t (from its logged rows).
+fn q_at(res: &SimResult, t: f64) -> Option<Vec<f64>> {
+    res.rows
+        .iter()
+        .min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))
+        .map(|r| r.q.clone())
+}
+
+fn switch_times(sim: &Sim) -> Vec<f64> {
+    sim.switches.iter().map(|s| s.t).collect()
+}
+
+/// Arm style at time t: the target there and the forces acting then.
+fn style_at(sim: &Sim, t: f64, color: Rgb) -> ArmStyle {
+    let k = crate::sim::step_at(t, sim.dt);
+    let f = sim.forces_at(k.min(sim.steps.saturating_sub(1)));
+    ArmStyle {
+        color,
+        force: f.first().map(|pf| (pf.at, pf.force)),
+        target: Some(sim.trajectory.at(t).x),
+        ..ArmStyle::default()
+    }
+}
+
+/// Fig. 11: ‖e‖(t) and s(t) with the switch times, and the arm at the switches and at the end.
+pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas {
+    let mut c = Canvas::new(1100, 900);
+    c.text(
+        title,
+        550.0,
+        24.0,
+        17.0,
+        BLACK,
+        HAlign::Center,
+        VAlign::Middle,
+    );
+    let t: Vec<f64> = res.rows.iter().map(|r| r.t).collect();
+    let e: Vec<f64> = res.rows.iter().map(|r| r.e_norm).collect();
+    let s: Vec<f64> = res.rows.iter().map(|r| r.s).collect();
+    let tmax = t.last().copied().unwrap_or(1.0).max(sim.dt);
+    let vl = switch_times(sim);
+    for (k, (y, label, color)) in [(&e, "‖e‖ (m)", RED), (&s, "s", BLUE)]
+        .into_iter()
+        .enumerate()
+    {
+        let ymax = y.iter().copied().fold(0.0, f64::max) * 1.1;
+        let r = PlotRect {
+            x: 100.0,
+            y: 60.0 + 250.0 * k as f32,
+            w: 940,
+            h: 190,
+            x_range: (0.0, tmax),
+            y_range: (0.0, if ymax > 0.0 { ymax } else { 1.0 }),
+        };
+        let xlabel = if k == 1 { "t (s)" } else { "" };
+        draw_lines(
+            &mut c,
+            &r,
+            &[Series {
+                x: &t,
+                y,
+                color,
+                label,
+                dots: false,
+            }],
+            None,
+            &vl,
+            (xlabel, label),
+        );
+        for sw in &sim.switches {
+            let (px, _) = r.to_px(sw.t, r.y_range.1);
+            c.text(
+                &sw.what.replace("k_g", "k_{g}"),
+                px + 4.0,
+                r.y + 14.0,
+                12.0,
+                GREY,
+                HAlign::Left,
+                VAlign::Middle,
+            );
+        }
+    }
+    // snapshots: at every switch (before it acts) and at the end
+    let mut snaps: Vec<(f64, String)> = res
+        .samples
+        .iter()
+        .map(|s| (s.t, format!("t = {} s ({})", fmt_num(s.t), s.what)))
+        .collect();
+    snaps.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-12);
+    let w = 1100.0 / snaps.len().max(1) as f32;
+    for (i, (ts, label)) in snaps.iter().enumerate() {
+        let sample = res.samples.iter().find(|s| (s.t - ts).abs() < 1e-12);
+        let Some(q) = sample.map(|s| s.q.clone()).or_else(|| q_at(res, *ts)) else {
+            continue;
+        };
+        let style = style_at(sim, *ts + sim.dt, BLUE);
+        let v = View::fit(
+            w * i as f32 + 10.0,
+            580.0,
+            w - 20.0,
+            260.0,
+            &arm_extent(&sim.model, &q, &style),
+        );
+        draw_arm(&mut c, &v, &sim.model, &q, &style);
+        let e_norm = sample.map_or(f64::NAN, |s| s.e_norm);
+        let s_val = sample.map_or(f64::NAN, |s| s.s);
+        c.text(
+            label,
+            w * i as f32 + w / 2.0,
+            566.0,
+            13.0,
+            BLACK,
+            HAlign::Center,
+            VAlign::Baseline,
+        );
+        c.text(
+            &format!("‖e‖ = {}  s = {}", fmt_num(e_norm), fmt_num(s_val)),
+            w * i as f32 + w / 2.0,
+            858.0,
+            13.0,
+            BLACK,
+            HAlign::Center,
+            VAlign::Baseline,
+        );
+    }
+    if let Some(d) = &res.diverged {
+        c.text(
+            &format!("DIVERGED at t = {} s: {}", fmt_num(d.t), d.reason),
+            550.0,
+            46.0,
+            14.0,
+            RED,
+            HAlign::Center,
+            VAlign::Middle,
+        );
+    }
+    c.text(
+        note,
+        20.0,
+        888.0,
+        12.0,
+        GREY,
+        HAlign::Left,
+        VAlign::Baseline,
+    );
+    c
+}
+
+/// Fig. 12: the path (q1(t), q2(t)) over the map of s (4-link arm, hold trajectory), with the switch states marked.
+pub fn path_figure(
+    res: &SimResult,
+    field: &Field,
+    renderer: &Renderer,
+    note: &str,
+) -> anyhow::Result<Canvas> {
+    let mut c = Canvas::new(700, 600);
+    c.text(
+        "s over the redundant space and the path (q_{1}(t), q_{2}(t))",
+        350.0,
+        24.0,
+        17.0,
+        BLACK,
+        HAlign::Center,
+        VAlign::Middle,
+    );
+    let Some(style) = default_style(
+        field,
+        super::colormap::Colormap::Viridis,
+        super::heatmap::Scale::Linear,
+    ) else {
+        anyhow::bail!("the s map has no cell in the redundant space");
+    };
+    let r = PlotRect {
+        x: 90.0,
+        y: 66.0,
+        w: 440,
+        h: 440,
+        x_range: field.x_extent(),
+        y_range: field.y_extent(),
+    };
+    draw_heatmap(
+        &mut c,
+        &r,
+        field,
+        &style,
+        renderer,
+        &[],
+        ("q_{1} (rad)", "q_{2} (rad)"),
+    )?;
+    draw_colorbar(&mut c, 556.0, 66.0, 20, 440, &style, renderer, "s")?;
+    // wrap the joints into the plotted range so the path stays on the map
+    let wrap = |a: f64| crate::cpu::ik::wrap_angle(a);
+    let pts: Vec<(f32, f32)> = res
+        .rows
+        .iter()
+        .map(|row| r.to_px(wrap(row.q[0]), wrap(row.q[1])))
+        .collect();
+    // break the polyline where it jumps across the wrap
+    let mut seg = Vec::new();
+    for (i, p) in pts.iter().enumerate() {
+        if i > 0 && ((p.0 - pts[i - 1].0).abs() > 100.0 || (p.1 - pts[i - 1].1).abs() > 100.0) {
+            c.polyline(&seg, 4.0, BLACK, false);
+            c.polyline(&seg, 2.0, [255, 255, 255], false);
+            seg.clear();
+        }
+        seg.push(*p);
+    }
+    c.polyline(&seg, 4.0, BLACK, false);
+    c.polyline(&seg, 2.0, [255, 255, 255], false);
+    for (i, s) in res.samples.iter().enumerate() {
+        let (x, y) = r.to_px(wrap(s.q[0]), wrap(s.q[1]));
+        let col = [RED, ORANGE, BLUE][i % 3];
+        c.circle(x, y, 6.0, Some(col), Some((1.5, BLACK)));
+        c.text(
+            &format!("t = {} s", fmt_num(s.t)),
+            x + 9.0,
+            y - 9.0,
+            13.0,
+            BLACK,
+            HAlign::Left,
+            VAlign::Baseline,
+        );
+    }
+    c.text(
+        note,
+        20.0,
+        588.0,
+        12.0,
+        GREY,
+        HAlign::Left,
+        VAlign::Baseline,
+    );
+    Ok(c)
+}
+
+/// Fig. 13: two runs (without and with optimisation): ‖e‖(t) of both, and each arm's motion as snapshots.
+pub fn pair_runs_figure(runs: [(&Sim, &SimResult, &str); 2], title: &str, note: &str) -> Canvas {
+    let mut c = Canvas::new(1100, 900);
+    c.text(
+        title,
+        550.0,
+        24.0,
+        17.0,
+        BLACK,
+        HAlign::Center,
+        VAlign::Middle,
+    );
+    let series: Vec<(Vec<f64>, Vec<f64>)> = runs
+        .iter()
+        .map(|(_, r, _)| {
+            (
+                r.rows.iter().map(|x| x.t).collect(),
+                r.rows.iter().map(|x| x.e_norm).collect(),
+            )
+        })
+        .collect();
+    let tmax = series
+        .iter()
+        .filter_map(|s| s.0.last().copied())
+        .fold(0.0, f64::max);
+    let ymax = series
+        .iter()
+        .flat_map(|s| s.1.iter().copied())
+        .fold(0.0, f64::max)
+        * 1.1;
+    let r = PlotRect {
+        x: 100.0,
+        y: 60.0,
+        w: 940,
+        h: 260,
+        x_range: (0.0, tmax.max(1e-3)),
+        y_range: (0.0, ymax.max(1e-9)),
+    };
+    let colors = [RED, BLUE];
+    let s: Vec<Series> = series
+        .iter()
+        .zip(&runs)
+        .zip(colors)
+        .map(|(((t, e), (_, _, label)), color)| Series {
+            x: t,
+            y: e,
+            color,
+            label,
+            dots: false,
+        })
+        .collect();
+    draw_lines(
+        &mut c,
+        &r,
+        &s,
+        None,
+        &switch_times(runs[0].0),
+        ("t (s)", "‖e‖ (m)"),
+    );
+    for (i, (sim, res, label)) in runs.iter().enumerate() {
+        let x0 = 550.0 * i as f32;
+        c.text(
+            &format!(
+                "{label}: max ‖e‖ = {} at t = {} s",
+                fmt_num(res.max_e_norm),
+                fmt_num(res.t_max_e_norm)
+            ),
+            x0 + 275.0,
+            392.0,
+            14.0,
+            colors[i],
+            HAlign::Center,
+            VAlign::Baseline,
+        );
+        let times: Vec<f64> = (0..=8).map(|k| k as f64 * tmax / 8.0).collect();
+        let qs: Vec<Vec<f64>> = times.iter().filter_map(|&t| q_at(res, t)).collect();
+        let mut pts: Vec<Vector2<f64>> = Vec::new();
+        for q in &qs {
+            pts.extend(arm_extent(&sim.model, q, &style_at(sim, tmax, BLUE)));
+        }
+        if pts.is_empty() {
+            continue;
+        }
+        let v = View::fit(x0 + 20.0, 410.0, 510.0, 440.0, &pts);
+        for (k, q) in qs.iter().enumerate() {
+            let last = k + 1 == qs.len();
+            let shade = 200 - (150 * k / qs.len().max(1)) as u8;
+            let mut st = style_at(
+                sim,
+                times[k.min(times.len() - 1)],
+                if last {
+                    colors[i]
+                } else {
+                    [shade, shade, shade]
+                },
+            );
+            st.width = if last { 4.0 } else { 2.0 };
+            if !last {
+                st.force = None;
+                st.target = None;
+            }
+            draw_arm(&mut c, &v, &sim.model, q, &st);
+        }
+        let path: Vec<(f32, f32)> = res
+            .rows
+            .iter()
+            .map(|row| v.px(Vector2::new(row.x[0], row.x[1])))
+            .collect();
+        c.polyline(&path, 1.5, ORANGE, false);
+    }
+    c.text(
+        note,
+        20.0,
+        888.0,
+        12.0,
+        GREY,
+        HAlign::Left,
+        VAlign::Baseline,
+    );
+    c
+}
