@@ -8,6 +8,7 @@ pub mod cli;
 pub mod cpu;
 pub mod gpu;
 pub mod model;
+pub mod montecarlo;
 pub mod render;
 pub mod sim;
 pub mod sweep;

@@ -499,6 +499,8 @@ impl Sim {
             points,
             phi_dot: cfg.phi_dot,
             compensate_friction: cfg.compensate_friction,
+            grad_step: crate::cpu::control::GRAD_STEP,
+            hess_step: crate::cpu::control::HESS_STEP,
         };
         let trajectory = Trajectory::new(&cfg.trajectory)?;
         let x0 = trajectory.at(0.0).x;

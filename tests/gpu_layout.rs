@@ -118,6 +118,68 @@ fn rust_mirrors_match_naga_layout() {
 }
 
 #[test]
+fn rollout_and_heatmap_mirrors_match_naga_layout() {
+    use forcesweep::gpu::heatmap::GpuHeatParams;
+    use forcesweep::gpu::rollout::{GpuRolloutIn, GpuRolloutParams, GpuRolloutState};
+    macro_rules! members {
+        ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
+    }
+    let module = naga::front::wgsl::parse_str(forcesweep::gpu::rollout::SHADER)
+        .expect("rollout.wgsl parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    check(
+        &module,
+        &layouter,
+        "Params",
+        size_of::<GpuRolloutParams>(),
+        align_of::<GpuRolloutParams>(),
+        members!(GpuRolloutParams: rollouts, step_begin, step_count, total_steps, dt, grad_h, hess_h, gravity, payload,
+            n_points, traj_kind, traj_every, traj_len, speed_limit, _pad0, _pad1, kp, traj, kn, kk, friction, links, points),
+    );
+    check(
+        &module,
+        &layouter,
+        "RolloutIn",
+        size_of::<GpuRolloutIn>(),
+        align_of::<GpuRolloutIn>(),
+        members!(GpuRolloutIn: q0, fx, fy, link, dist, on, off, kg, kg_on, flags, traj_slot, _pad0, _pad1),
+    );
+    check(
+        &module,
+        &layouter,
+        "RolloutState",
+        size_of::<GpuRolloutState>(),
+        align_of::<GpuRolloutState>(),
+        members!(GpuRolloutState: q_fix, qd, step, diverged, div_step, max_step, max_e, sum_e2, _pad0, done, e_at, s_at),
+    );
+    let module = naga::front::wgsl::parse_str(forcesweep::gpu::heatmap::SHADER)
+        .expect("heatmap.wgsl parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    check(
+        &module,
+        &layouter,
+        "HeatParams",
+        size_of::<GpuHeatParams>(),
+        align_of::<GpuHeatParams>(),
+        members!(GpuHeatParams: ni, nj, width, height, vmin, vmax, log_scale, n_levels, levels, mask_light, mask_dark,
+            contour, top),
+    );
+    for n in 3..=16 {
+        let src = forcesweep::gpu::rollout::specialise(n);
+        let module =
+            naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("rollout n = {n}: {e}"));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("rollout n = {n}: {e:?}"));
+    }
+}
+
+#[test]
 fn every_specialisation_validates() {
     for n in 3..=MAX_LINKS {
         let src = forcesweep::gpu::sweep::specialise(n);

@@ -27,6 +27,102 @@ pub enum What {
     /// Rollout-steps per second of the single-threaded f64 closed loop (paper-hold with k_g = −20 from t = 0,
     /// so ∇s and φ̇ are evaluated at every step).
     Simulate(BenchSimulate),
+    /// Rollout-steps per second of GPU rollouts (paper-hold controller, ∇s and φ̇ every step) and of the f64 path.
+    Rollouts(BenchRollouts),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchRollouts {
+    /// Rollouts on the GPU path.
+    #[arg(long, default_value_t = 4096)]
+    pub rollouts: usize,
+    /// Simulated seconds per rollout (1 ms steps).
+    #[arg(long, default_value_t = 0.5)]
+    pub seconds: f64,
+    /// Rollouts on the CPU path (rayon).
+    #[arg(long, default_value_t = 32)]
+    pub cpu_rollouts: usize,
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub gpu_opts: GpuOptions,
+}
+
+impl BenchRollouts {
+    pub fn run(self) -> anyhow::Result<()> {
+        use crate::montecarlo::{run_batch, Exec, Study, StudyConfig};
+        // paper-hold: fixed q0 and force point, random force directions, k_g = −20 from t = 0
+        let mk = |count: usize| -> anyhow::Result<Study> {
+            let mut cfg = StudyConfig {
+                rollouts: count,
+                paired: false,
+                duration: self.seconds,
+                ..Default::default()
+            };
+            cfg.force.link = Some(crate::montecarlo::Dist::Fixed(2.0));
+            cfg.force.position = crate::montecarlo::Dist::Fixed(1.0);
+            Study::new(cfg)
+        };
+        let hidden = indicatif::ProgressBar::hidden();
+        let mut out = serde_json::Map::new();
+        if let Some(gpu) = Gpu::new(&self.gpu_opts)? {
+            let study = mk(self.rollouts)?;
+            let ks: Vec<usize> = (0..study.cfg.rollouts).collect();
+            // the kernel is compiled once; a short warm-up run is excluded from the figure
+            let exec = Exec::new(&study, Some(&gpu))?;
+            run_batch(&study, &(0..32).collect::<Vec<_>>(), &exec, &hidden)?;
+            let t = Instant::now();
+            let (rows, _) = run_batch(&study, &ks, &exec, &hidden)?;
+            let dt = t.elapsed().as_secs_f64();
+            let steps = rows.len() as f64 * (study.templates[0].steps as f64 + 1.0);
+            out.insert(
+                "gpu".into(),
+                json!({
+                    "steps_per_s": steps / dt,
+                    "adapter": gpu.describe(),
+                    "rollouts": rows.len(),
+                    "steps_per_rollout": study.templates[0].steps + 1,
+                    "elapsed_s": dt,
+                    "note": "every rollout optimises s (k_g = −20 from t = 0): ∇s and φ̇ at every step",
+                }),
+            );
+        } else {
+            eprintln!(
+                "notice: {}; GPU figure skipped",
+                crate::gpu::NO_ADAPTER_HINT
+            );
+            out.insert("gpu".into(), serde_json::Value::Null);
+        }
+        let study = mk(self.cpu_rollouts)?;
+        let ks: Vec<usize> = (0..study.cfg.rollouts).collect();
+        let t = Instant::now();
+        let (rows, _) = run_batch(&study, &ks, &Exec::Cpu, &hidden)?;
+        let dt = t.elapsed().as_secs_f64();
+        let steps = rows.len() as f64 * (study.templates[0].steps as f64 + 1.0);
+        out.insert(
+            "cpu".into(),
+            json!({"steps_per_s": steps / dt, "rollouts": rows.len(), "threads": rayon::current_num_threads(), "elapsed_s": dt}),
+        );
+        let v = serde_json::Value::Object(out);
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        } else {
+            if let Some(g) = v.get("gpu").filter(|g| !g.is_null()) {
+                println!(
+                    "gpu: {:.3} M rollout-steps/s ({} rollouts) on {}",
+                    g["steps_per_s"].as_f64().unwrap_or(0.0) / 1e6,
+                    g["rollouts"],
+                    g["adapter"].as_str().unwrap_or("")
+                );
+            }
+            println!(
+                "cpu: {:.3} M rollout-steps/s (f64, {} threads)",
+                v["cpu"]["steps_per_s"].as_f64().unwrap_or(0.0) / 1e6,
+                v["cpu"]["threads"]
+            );
+        }
+        Ok(())
+    }
 }
 
 #[derive(Debug, Args)]
@@ -129,6 +225,7 @@ impl Bench {
         match self.what {
             What::Sweep(b) => b.run(),
             What::Simulate(b) => b.run(),
+            What::Rollouts(b) => b.run(),
         }
     }
 }

@@ -7,6 +7,7 @@ use crate::gpu::{Gpu, GpuOptions, NO_ADAPTER_HINT};
 pub mod bench;
 pub mod eval;
 pub mod info;
+pub mod montecarlo;
 pub mod paper;
 pub mod render;
 pub mod simulate;
@@ -33,6 +34,10 @@ pub enum Command {
     Sweep(sweep::Sweep),
     /// Closed-loop runs of the eq. 33 controller under external forces (f64 reference path).
     Simulate(simulate::Simulate),
+    /// Monte Carlo force studies: paired rollouts without and with optimisation (GPU, or --cpu).
+    Montecarlo(montecarlo::MonteCarlo),
+    /// Combine the shards of a study into the outputs of one unsplit run.
+    Merge(montecarlo::Merge),
     /// GPU kernels against the f64 reference on random arms.
     Validate(validate::Validate),
     /// Throughput figures.
@@ -51,6 +56,8 @@ impl Cli {
             Command::Eval(c) => c.run(),
             Command::Sweep(c) => c.run(),
             Command::Simulate(c) => c.run(),
+            Command::Montecarlo(c) => c.run(),
+            Command::Merge(c) => c.run(),
             Command::Validate(c) => c.run(),
             Command::Bench(c) => c.run(),
             Command::Paper(c) => c.run(),

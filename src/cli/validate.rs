@@ -16,6 +16,9 @@ pub struct Validate {
     /// Grid cells per arm (about; per axis ⌈cells^(1/(n−2))⌉).
     #[arg(long, default_value_t = 4096)]
     pub cells: usize,
+    /// Disturbances of the rollout check (each run per inverse, without and with optimisation); 0 skips it.
+    #[arg(long, default_value_t = 24)]
+    pub rollouts: usize,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
@@ -27,8 +30,16 @@ impl Validate {
     pub fn run(self) -> anyhow::Result<()> {
         let gpu = Gpu::require(&self.gpu_opts)?;
         let rep = run(&gpu, self.seed, self.arms, self.cells)?;
+        let roll = if self.rollouts > 0 {
+            Some(crate::validate::rollouts(&gpu, self.seed, self.rollouts)?)
+        } else {
+            None
+        };
         if self.json {
-            println!("{}", serde_json::to_string_pretty(&rep)?);
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&serde_json::json!({"sweep": rep, "rollouts": roll}))?
+            );
         } else {
             println!(
                 "validate: sweep kernel on {} vs f64 reference, {} arms, seed {}",
@@ -68,7 +79,33 @@ impl Validate {
                 "validity mismatches away from the boundary: {}; non-finite values at compared cells: {}",
                 rep.validity_mismatches, rep.nonfinite
             );
-            println!("{}", if rep.pass { "PASS" } else { "FAIL" });
+            println!("sweep: {}", if rep.pass { "PASS" } else { "FAIL" });
+            if let Some(r) = &roll {
+                println!(
+                    "\nrollouts: {} GPU rollouts vs the f64 path; {} compared, {} excluded as sensitive (their f64 \
+                     statistics move by more than the tolerance when only the finite-difference step of ∇s changes), \
+                     {} diverged-flag mismatches",
+                    r.rollouts, r.compared, r.excluded_sensitive, r.diverged_mismatches
+                );
+                println!(
+                    "tolerance |GPU − f64| ≤ {:.0e}·|f64| + {:.0e}",
+                    crate::validate::ROLLOUT_REL,
+                    crate::validate::ROLLOUT_ABS
+                );
+                for q in &r.quantities {
+                    println!(
+                        "{:<10} err/tol {:>8.3}  max relative {:>10.3e}  {}",
+                        q.quantity,
+                        q.max_ratio,
+                        q.max_rel,
+                        if q.max_ratio <= 1.0 { "pass" } else { "FAIL" }
+                    );
+                }
+                println!("rollouts: {}", if r.pass { "PASS" } else { "FAIL" });
+            }
+        }
+        if roll.as_ref().is_some_and(|r| !r.pass) {
+            anyhow::bail!("the rollout validation failed (see the table above)");
         }
         if !rep.pass {
             anyhow::bail!("validation failed (see the table above)");

@@ -56,6 +56,9 @@ pub struct Controller {
     pub points: Vec<WeightedPoint>,
     pub phi_dot: PhiDot,
     pub compensate_friction: bool,
+    /// Central-difference steps of ∇S and of its derivative along q̇ ([`GRAD_STEP`], [`HESS_STEP`] by default).
+    pub grad_step: f64,
+    pub hess_step: f64,
 }
 
 /// The desired task motion at one instant.
@@ -93,16 +96,26 @@ pub fn objective_gradient(
     q: &[f64],
     points: &[WeightedPoint],
 ) -> Result<DVector<f64>, AlgoError> {
+    objective_gradient_step(model, q, points, GRAD_STEP)
+}
+
+/// ∇S by central differences with step `h`.
+pub fn objective_gradient_step(
+    model: &Model,
+    q: &[f64],
+    points: &[WeightedPoint],
+    h: f64,
+) -> Result<DVector<f64>, AlgoError> {
     let n = q.len();
     let mut g = DVector::zeros(n);
     let mut x = q.to_vec();
     for k in 0..n {
-        x[k] = q[k] + GRAD_STEP;
+        x[k] = q[k] + h;
         let up = objective(model, &x, points)?;
-        x[k] = q[k] - GRAD_STEP;
+        x[k] = q[k] - h;
         let down = objective(model, &x, points)?;
         x[k] = q[k];
-        g[k] = (up - down) / (2.0 * GRAD_STEP);
+        g[k] = (up - down) / (2.0 * h);
     }
     Ok(g)
 }
@@ -121,19 +134,23 @@ impl Controller {
             return Ok((DVector::zeros(n), DVector::zeros(n)));
         }
         let scale = |v: DVector<f64>| v.component_mul(&self.k) * kg;
-        let phi = scale(objective_gradient(model, q, &self.points)?);
+        let phi = scale(objective_gradient_step(
+            model,
+            q,
+            &self.points,
+            self.grad_step,
+        )?);
         let phid = match self.phi_dot {
             PhiDot::Zero => DVector::zeros(n),
             PhiDot::Hessian => {
+                let hs = self.hess_step;
                 let shift = |sgn: f64| -> Vec<f64> {
-                    q.iter()
-                        .zip(qd)
-                        .map(|(a, b)| a + sgn * HESS_STEP * b)
-                        .collect()
+                    q.iter().zip(qd).map(|(a, b)| a + sgn * hs * b).collect()
                 };
-                let up = objective_gradient(model, &shift(1.0), &self.points)?;
-                let down = objective_gradient(model, &shift(-1.0), &self.points)?;
-                scale((up - down) / (2.0 * HESS_STEP))
+                let up = objective_gradient_step(model, &shift(1.0), &self.points, self.grad_step)?;
+                let down =
+                    objective_gradient_step(model, &shift(-1.0), &self.points, self.grad_step)?;
+                scale((up - down) / (2.0 * hs))
             }
         };
         Ok((phi, phid))

@@ -6,6 +6,7 @@
 //! pollster is used only here, at the outer edge: everything above this module is synchronous.
 
 pub mod heatmap;
+pub mod rollout;
 pub mod sweep;
 
 use anyhow::{bail, Context};

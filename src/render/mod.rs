@@ -9,5 +9,6 @@ pub mod canvas;
 pub mod colormap;
 pub mod figures;
 pub mod heatmap;
+pub mod mcfig;
 pub mod plots;
 pub mod simfig;

@@ -1,0 +1,381 @@
+//! Host side of `shaders/rollout.wgsl`: thousands of disturbed closed-loop rollouts at once, one per invocation,
+//! advanced in dispatches of a bounded number of steps (so no dispatch runs long enough to trip a watchdog).
+//! The mathematics lives in [`crate::cpu::control`] and [`crate::sim`].
+//!
+//! Keep the `Gpu*` structs in sync with `Params`, `RolloutIn` and `RolloutState` in shaders/rollout.wgsl
+//! (tests/gpu_layout.rs).
+
+use anyhow::{bail, Context};
+use bytemuck::{Pod, Zeroable};
+use indicatif::ProgressBar;
+use wgpu::util::DeviceExt;
+
+use super::Gpu;
+use crate::sim::{Sim, Trajectory};
+
+pub const SHADER: &str = include_str!("../../shaders/rollout.wgsl");
+const N_LINE: &str = "const N: u32 = 4u;";
+pub const MAX_LINKS: usize = 16;
+pub const MAX_POINTS: usize = 8;
+/// f32 central-difference steps of ∇S and of the Hessian along q̇ (the f64 path uses 1e-5 and 1e-4; in f32
+/// those would drown in rounding).
+pub const GRAD_STEP_F32: f32 = 2e-3;
+pub const HESS_STEP_F32: f32 = 1e-2;
+
+pub const FLAG_DYN: u32 = 1;
+pub const FLAG_PHI_DOT_ZERO: u32 = 2;
+pub const FLAG_COMP_FRICTION: u32 = 4;
+
+/// Keep in sync with `struct Params` in shaders/rollout.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct GpuRolloutParams {
+    pub rollouts: u32,
+    pub step_begin: u32,
+    pub step_count: u32,
+    pub total_steps: u32,
+    pub dt: f32,
+    pub grad_h: f32,
+    pub hess_h: f32,
+    pub gravity: f32,
+    pub payload: f32,
+    pub n_points: u32,
+    pub traj_kind: u32,
+    pub traj_every: u32,
+    pub traj_len: u32,
+    pub speed_limit: f32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub kp: [f32; 4],
+    pub traj: [[f32; 4]; 3],
+    pub kn: [[f32; 4]; 4],
+    pub kk: [[f32; 4]; 4],
+    pub friction: [[f32; 4]; 4],
+    pub links: [[f32; 4]; 16],
+    pub points: [[f32; 4]; 8],
+}
+
+/// Keep in sync with `struct RolloutIn` in shaders/rollout.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct GpuRolloutIn {
+    pub q0: [f32; 16],
+    pub fx: f32,
+    pub fy: f32,
+    pub link: u32,
+    pub dist: f32,
+    pub on: u32,
+    pub off: u32,
+    pub kg: f32,
+    pub kg_on: u32,
+    pub flags: u32,
+    pub traj_slot: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+
+/// Keep in sync with `struct RolloutState` in shaders/rollout.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct GpuRolloutState {
+    pub q_fix: [i32; 16],
+    pub qd: [f32; 16],
+    pub step: u32,
+    pub diverged: u32,
+    pub div_step: u32,
+    pub max_step: u32,
+    pub max_e: f32,
+    pub sum_e2: f32,
+    pub _pad0: u32,
+    pub done: u32,
+    pub e_at: [f32; 4],
+    pub s_at: [f32; 4],
+}
+
+/// Why a GPU rollout stopped early, as the kernel codes it.
+pub fn reason(code: u32) -> &'static str {
+    match code {
+        1 => "the state stopped being finite",
+        2 => "the tip Jacobian J became singular",
+        3 => "the joint-space inertia H stopped being positive definite",
+        4 => "a joint speed exceeded the limit",
+        _ => "",
+    }
+}
+
+/// The specialised shader text for an n-link arm.
+pub fn specialise(n: usize) -> String {
+    assert!(
+        SHADER.contains(N_LINE),
+        "shaders/rollout.wgsl must declare `{N_LINE}`"
+    );
+    SHADER.replacen(N_LINE, &format!("const N: u32 = {n}u;"), 1)
+}
+
+/// The parameters shared by every rollout of a batch, from a template simulation.
+pub fn params(
+    sim: &Sim,
+    rollouts: usize,
+    traj_every: usize,
+    traj_len: usize,
+) -> anyhow::Result<GpuRolloutParams> {
+    let m = &sim.model;
+    let n = m.n();
+    if !(3..=MAX_LINKS).contains(&n) {
+        bail!("the rollout kernel takes arms of 3 to {MAX_LINKS} links, this one has {n}");
+    }
+    let c = &sim.controller;
+    if c.points.len() > MAX_POINTS {
+        bail!(
+            "the rollout kernel optimises at most {MAX_POINTS} points, {} given",
+            c.points.len()
+        );
+    }
+    if matches!(c.inverse, crate::cpu::inverse::Inverse::Weighted(_)) {
+        bail!(
+            "the rollout kernel implements J⁺ and J̄; run weighted inverses on the CPU path (--cpu)"
+        );
+    }
+    let mut p = GpuRolloutParams::zeroed();
+    p.rollouts = rollouts as u32;
+    p.total_steps = sim.steps as u32;
+    p.dt = sim.dt as f32;
+    p.grad_h = GRAD_STEP_F32;
+    p.hess_h = HESS_STEP_F32;
+    p.gravity = m.gravity as f32;
+    p.payload = m.payload as f32;
+    p.n_points = c.points.len() as u32;
+    p.traj_every = traj_every.max(1) as u32;
+    p.traj_len = traj_len as u32;
+    p.speed_limit = crate::sim::MAX_SPEED as f32;
+    p.kp = [c.kp.x as f32, c.kp.y as f32, c.kv.x as f32, c.kv.y as f32];
+    match sim.trajectory {
+        Trajectory::Hold(x) => {
+            p.traj_kind = 0;
+            p.traj[0] = [x.x as f32, x.y as f32, 0.0, 0.0];
+        }
+        Trajectory::Line {
+            from,
+            dir,
+            length,
+            start,
+            accel,
+            vpeak,
+            t_acc,
+            t_cruise,
+        } => {
+            p.traj_kind = 1;
+            p.traj[0] = [from.x as f32, from.y as f32, dir.x as f32, dir.y as f32];
+            p.traj[1] = [length as f32, start as f32, accel as f32, vpeak as f32];
+            p.traj[2] = [t_acc as f32, t_cruise as f32, 0.0, 0.0];
+        }
+    }
+    for k in 0..n {
+        p.kn[k / 4][k % 4] = c.kn[k] as f32;
+        p.kk[k / 4][k % 4] = c.k[k] as f32;
+        p.friction[k / 4][k % 4] = m.links[k].friction as f32;
+        let l = &m.links[k];
+        p.links[k] = [
+            l.length as f32,
+            l.mass as f32,
+            l.com as f32,
+            l.inertia as f32,
+        ];
+    }
+    for (i, wp) in c.points.iter().enumerate() {
+        p.points[i] = [wp.at.link as f32, wp.at.dist as f32, wp.weight as f32, 0.0];
+    }
+    Ok(p)
+}
+
+/// The compiled rollout kernel for one arm size.
+pub struct RolloutKernel<'g> {
+    gpu: &'g Gpu,
+    pipeline: wgpu::ComputePipeline,
+    n: usize,
+}
+
+/// Steps per dispatch: short enough for a responsive device.
+pub const STEPS_PER_DISPATCH: u32 = 100;
+
+impl<'g> RolloutKernel<'g> {
+    pub fn new(gpu: &'g Gpu, n: usize) -> anyhow::Result<Self> {
+        let source = specialise(n);
+        let module = gpu.checked("compiling shaders/rollout.wgsl", || {
+            // SAFETY: every index is in bounds by construction: loops run to the compile-time N or to n_points
+            // (≤ MAX_POINTS, checked in `params`), point links are < N (checked when the study is resolved),
+            // rollout ids are < the buffers' lengths, and trajectory slots index a buffer sized for them.
+            unsafe {
+                gpu.device.create_shader_module_trusted(
+                    wgpu::ShaderModuleDescriptor {
+                        label: Some("rollout.wgsl"),
+                        source: wgpu::ShaderSource::Wgsl(source.into()),
+                    },
+                    wgpu::ShaderRuntimeChecks::unchecked(),
+                )
+            }
+        })?;
+        let pipeline = gpu.checked("creating the rollout pipeline", || {
+            gpu.device
+                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some("rollout"),
+                    layout: None,
+                    module: &module,
+                    entry_point: Some("main"),
+                    compilation_options: Default::default(),
+                    cache: None,
+                })
+        })?;
+        Ok(RolloutKernel { gpu, pipeline, n })
+    }
+
+    /// Runs `inputs` to the end (all of them in one batch) and returns their final states and the saved
+    /// trajectories (`slots` × `params.traj_len` samples of 3 + n floats: t, ‖e‖, s, q).
+    pub fn run(
+        &self,
+        mut params: GpuRolloutParams,
+        inputs: &[GpuRolloutIn],
+        slots: usize,
+        bar: &ProgressBar,
+    ) -> anyhow::Result<(Vec<GpuRolloutState>, Vec<f32>)> {
+        let gpu = self.gpu;
+        let dev = &gpu.device;
+        if inputs.is_empty() {
+            return Ok((Vec::new(), Vec::new()));
+        }
+        params.rollouts = inputs.len() as u32;
+        let n = inputs.len();
+        let state_bytes = (n * std::mem::size_of::<GpuRolloutState>()) as u64;
+        if state_bytes > dev.limits().max_storage_buffer_binding_size {
+            bail!("{n} rollouts do not fit one buffer; run them in smaller batches");
+        }
+        let params_buf = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("rollout params"),
+            size: std::mem::size_of::<GpuRolloutParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let in_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("rollout inputs"),
+            contents: bytemuck::cast_slice(inputs),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let zeros = vec![GpuRolloutState::zeroed(); n];
+        let state_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("rollout states"),
+            contents: bytemuck::cast_slice(&zeros),
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        });
+        let per_slot = params.traj_len as usize * (3 + self.n);
+        let traj_len = (slots * per_slot).max(1);
+        let traj_buf = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("rollout trajectories"),
+            size: (traj_len * 4) as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let bind = gpu.checked("binding the rollout buffers", || {
+            dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("rollout"),
+                layout: &self.pipeline.get_bind_group_layout(0),
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: params_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: in_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: state_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: traj_buf.as_entire_binding(),
+                    },
+                ],
+            })
+        })?;
+        let groups = (n as u32).div_ceil(64);
+        let gx = groups.min(dev.limits().max_compute_workgroups_per_dimension);
+        let gy = groups.div_ceil(gx);
+        // each dispatch advances every rollout STEPS_PER_DISPATCH steps; the one that reaches the last step also
+        // evaluates the final state
+        let mut begin = 0u32;
+        loop {
+            params.step_begin = begin;
+            params.step_count = STEPS_PER_DISPATCH;
+            gpu.queue
+                .write_buffer(&params_buf, 0, bytemuck::bytes_of(&params));
+            let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("rollout"),
+            });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("rollout"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &bind, &[]);
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
+            let idx = gpu.queue.submit([enc.finish()]);
+            dev.poll(wgpu::PollType::Wait {
+                submission_index: Some(idx),
+                timeout: None,
+            })
+            .context("waiting for the rollout kernel")?;
+            let steps = STEPS_PER_DISPATCH.min(params.total_steps.saturating_sub(begin));
+            bar.inc(steps as u64 * n as u64);
+            begin += STEPS_PER_DISPATCH;
+            if begin >= params.total_steps {
+                break;
+            }
+        }
+        let states: Vec<GpuRolloutState> = read(gpu, &state_buf, state_bytes)?;
+        let traj: Vec<f32> = if slots > 0 {
+            read(gpu, &traj_buf, (traj_len * 4) as u64)?
+        } else {
+            Vec::new()
+        };
+        Ok((states, traj))
+    }
+}
+
+fn read<T: Pod>(gpu: &Gpu, buf: &wgpu::Buffer, size: u64) -> anyhow::Result<Vec<T>> {
+    let dev = &gpu.device;
+    let staging = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("rollout readback"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+        label: Some("rollout readback"),
+    });
+    enc.copy_buffer_to_buffer(buf, 0, &staging, 0, size);
+    let idx = gpu.queue.submit([enc.finish()]);
+    let slice = staging.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    dev.poll(wgpu::PollType::Wait {
+        submission_index: Some(idx),
+        timeout: None,
+    })
+    .context("waiting for the readback")?;
+    rx.recv()
+        .context("the GPU dropped the readback")?
+        .context("mapping the rollout results")?;
+    let out = {
+        let view = slice
+            .get_mapped_range()
+            .context("reading the rollout results")?;
+        bytemuck::cast_slice::<u8, T>(&view).to_vec()
+    };
+    staging.unmap();
+    Ok(out)
+}
