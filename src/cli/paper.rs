@@ -491,9 +491,9 @@ fn polar_figure(
     );
     c.text(
         note,
-        20.0,
+        16.0,
         888.0,
-        12.0,
+        10.0,
         GREY,
         HAlign::Left,
         VAlign::Baseline,
@@ -590,9 +590,9 @@ fn body_maps(sd: &SweepDir, renderer: &Renderer, note: &str) -> anyhow::Result<(
     }
     c.text(
         note,
-        20.0,
+        16.0,
         458.0,
-        12.0,
+        10.0,
         GREY,
         HAlign::Left,
         VAlign::Baseline,
@@ -684,9 +684,9 @@ fn body_spread(sd: &SweepDir, note: &str) -> anyhow::Result<(Canvas, Numbers, St
     );
     c.text(
         note,
-        20.0,
+        16.0,
         548.0,
-        12.0,
+        10.0,
         GREY,
         HAlign::Left,
         VAlign::Baseline,

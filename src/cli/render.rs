@@ -25,6 +25,9 @@ pub struct Render {
     /// Logarithmic colour scale.
     #[arg(long)]
     pub log: bool,
+    /// Contour levels as multiples of each map's minimum (the paper's region ψ ≤ 1.2 ψ_min is 1.2; at most 8).
+    #[arg(long, default_value = "1.2", allow_hyphen_values = true)]
+    pub contours: String,
     /// Draw with the CPU twin instead of the GPU.
     #[arg(long)]
     pub cpu: bool,
@@ -51,6 +54,10 @@ impl Render {
             bail!("--cmap {}: expected viridis, magma or cividis", self.cmap);
         };
         let scale = if self.log { Scale::Log } else { Scale::Linear };
+        let contours = crate::util::parse_list("--contours", &self.contours, None, "")?;
+        if contours.len() > crate::render::heatmap::MAX_LEVELS {
+            bail!("--contours {}: at most {} levels", self.contours, crate::render::heatmap::MAX_LEVELS);
+        }
         let sd = SweepDir::open(&self.dir)?;
         if sd.shape.len() < 2 {
             bail!(
@@ -65,7 +72,7 @@ impl Render {
             Some(k) => Renderer::Gpu(k),
             None => Renderer::Cpu,
         };
-        let files = render_dir(&sd, &out, &renderer, cmap, scale)?;
+        let files = render_dir(&sd, &out, &renderer, cmap, scale, &contours)?;
         if files.is_empty() {
             bail!(
                 "{}: no field files to draw (was the sweep run with --fields none?)",

@@ -328,6 +328,7 @@ impl Sweep {
                 out: None,
                 cmap: a.cmap.clone(),
                 log: a.log,
+                contours: "1.2".into(),
                 cpu: a.cpu,
                 gpu: a.gpu,
                 gpu_opts: a.gpu_opts.clone(),

@@ -241,9 +241,9 @@ pub fn map_figure(
     }
     c.text(
         note,
-        20.0,
+        16.0,
         588.0,
-        13.0,
+        10.0,
         GREY,
         HAlign::Left,
         VAlign::Baseline,
@@ -324,9 +324,9 @@ pub fn pair_figure(
     )?;
     c.text(
         note,
-        20.0,
+        16.0,
         588.0,
-        13.0,
+        10.0,
         GREY,
         HAlign::Left,
         VAlign::Baseline,
@@ -343,15 +343,31 @@ pub fn map_panel(
     cmap: Colormap,
     scale: Scale,
 ) -> anyhow::Result<Option<MapPanel>> {
+    map_panel_contours(sd, branch, measure, k, cmap, scale, &[1.2])
+}
+
+/// [`map_panel`] with contours at the given multiples of the map's minimum.
+pub fn map_panel_contours(
+    sd: &SweepDir,
+    branch: &str,
+    measure: &str,
+    k: usize,
+    cmap: Colormap,
+    scale: Scale,
+    contours: &[f64],
+) -> anyhow::Result<Option<MapPanel>> {
     let st = sd.stat(k, branch, measure);
     let argmin: Vec<usize> = serde_json::from_value(st["argmin"].clone()).unwrap_or_default();
     if argmin.is_empty() {
         return Ok(None);
     }
     let field = sd.field(branch, measure, k, &argmin)?;
-    let Some(style) = default_style(&field, cmap, scale) else {
+    let Some(mut style) = default_style(&field, cmap, scale) else {
         return Ok(None);
     };
+    if let Some((lo, _)) = field.finite_range() {
+        style.levels = contours.iter().map(|c| (*c * lo as f64) as f32).collect();
+    }
     let q: Vec<f64> = serde_json::from_value(st["q_at_min"].clone()).unwrap_or_default();
     let min = st["min"].as_f64().unwrap_or(f64::NAN);
     let point = sd.point(k)?;
@@ -383,10 +399,10 @@ pub fn map_panel(
                 ..ArmStyle::default()
             },
             format!(
-                "minimum {} at q = [{}]",
+                "min {} at q = [{}]",
                 fmt_num(min),
                 q.iter()
-                    .map(|v| format!("{v:.3}"))
+                    .map(|v| format!("{v:.2}"))
                     .collect::<Vec<_>>()
                     .join(", ")
             ),
@@ -405,10 +421,16 @@ pub fn render_dir(
     renderer: &Renderer,
     cmap: Colormap,
     scale: Scale,
+    contours: &[f64],
 ) -> anyhow::Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     let device = sd.summary["device"].as_str().unwrap_or("?");
-    let note = format!("sweep on {device}; heatmaps drawn on the {} path; grey hatch: outside the redundant space; white contour: 1.2 × minimum", renderer.name());
+    let factors: Vec<String> = contours.iter().map(|c| fmt_num(*c)).collect();
+    let note = format!(
+        "sweep on {device}; drawn on the {} path; hatch: outside the redundant space; contours: {} × min",
+        renderer.name(),
+        factors.join(", ")
+    );
     for k in 0..sd.points() {
         for branch in ["plus", "minus"] {
             let mut panels = std::collections::HashMap::new();
@@ -416,7 +438,7 @@ pub fn render_dir(
                 if !sd.dir.join(format!("{branch}_{m}_p{k}.npy")).exists() {
                     continue;
                 }
-                let Some(p) = map_panel(sd, branch, m, k, cmap, scale)? else {
+                let Some(p) = map_panel_contours(sd, branch, m, k, cmap, scale, contours)? else {
                     continue;
                 };
                 let path = out.join(format!("{branch}_{m}_p{k}.png"));

@@ -147,9 +147,9 @@ pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas
     }
     c.text(
         note,
-        20.0,
+        16.0,
         888.0,
-        12.0,
+        10.0,
         GREY,
         HAlign::Left,
         VAlign::Baseline,
@@ -234,9 +234,9 @@ pub fn path_figure(
     }
     c.text(
         note,
-        20.0,
+        16.0,
         588.0,
-        12.0,
+        10.0,
         GREY,
         HAlign::Left,
         VAlign::Baseline,
@@ -356,9 +356,9 @@ pub fn pair_runs_figure(runs: [(&Sim, &SimResult, &str); 2], title: &str, note: 
     }
     c.text(
         note,
-        20.0,
+        16.0,
         888.0,
-        12.0,
+        10.0,
         GREY,
         HAlign::Left,
         VAlign::Baseline,
