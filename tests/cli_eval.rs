@@ -1,19 +1,10 @@
 //! End-to-end tests of `forcesweep eval`: the JSON contract, values against an independent implementation, and
 //! the one-line errors for bad input.
 
-use std::process::Command;
+mod common;
 
 fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_forcesweep"))
-        .args(args)
-        .env("NODEVICE_SELECT", "1")
-        .output()
-        .expect("runs the binary");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    common::run_cli(args)
 }
 
 fn json(args: &[&str]) -> serde_json::Value {

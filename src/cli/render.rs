@@ -56,7 +56,11 @@ impl Render {
         let scale = if self.log { Scale::Log } else { Scale::Linear };
         let contours = crate::util::parse_list("--contours", &self.contours, None, "")?;
         if contours.len() > crate::render::heatmap::MAX_LEVELS {
-            bail!("--contours {}: at most {} levels", self.contours, crate::render::heatmap::MAX_LEVELS);
+            bail!(
+                "--contours {}: at most {} levels",
+                self.contours,
+                crate::render::heatmap::MAX_LEVELS
+            );
         }
         let sd = SweepDir::open(&self.dir)?;
         if sd.shape.len() < 2 {

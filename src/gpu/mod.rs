@@ -163,6 +163,42 @@ impl Gpu {
         )
     }
 
+    /// Compiles a compute kernel without the runtime bounds checks and loop guards, so that the driver can
+    /// unroll its fixed-size loops and keep per-invocation arrays in registers (about 2× on lavapipe).
+    ///
+    /// # Safety
+    /// Every index the kernel computes must be in bounds for the buffers it will be given; each caller states
+    /// why that holds for its kernel.
+    pub unsafe fn trusted_compute_pipeline(
+        &self,
+        label: &str,
+        source: String,
+    ) -> anyhow::Result<wgpu::ComputePipeline> {
+        let module = self.checked(&format!("compiling shaders/{label}.wgsl"), || {
+            // SAFETY: the caller guarantees in-bounds indexing (see the function's contract)
+            unsafe {
+                self.device.create_shader_module_trusted(
+                    wgpu::ShaderModuleDescriptor {
+                        label: Some(label),
+                        source: wgpu::ShaderSource::Wgsl(source.into()),
+                    },
+                    wgpu::ShaderRuntimeChecks::unchecked(),
+                )
+            }
+        })?;
+        self.checked(&format!("creating the {label} pipeline"), || {
+            self.device
+                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(label),
+                    layout: None,
+                    module: &module,
+                    entry_point: Some("main"),
+                    compilation_options: Default::default(),
+                    cache: None,
+                })
+        })
+    }
+
     /// Runs `f` inside a validation error scope and turns a captured error into an `anyhow` error.
     pub fn checked<T>(&self, what: &str, f: impl FnOnce() -> T) -> anyhow::Result<T> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);

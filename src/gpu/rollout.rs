@@ -200,32 +200,10 @@ pub const STEPS_PER_DISPATCH: u32 = 100;
 
 impl<'g> RolloutKernel<'g> {
     pub fn new(gpu: &'g Gpu, n: usize) -> anyhow::Result<Self> {
-        let source = specialise(n);
-        let module = gpu.checked("compiling shaders/rollout.wgsl", || {
-            // SAFETY: every index is in bounds by construction: loops run to the compile-time N or to n_points
-            // (≤ MAX_POINTS, checked in `params`), point links are < N (checked when the study is resolved),
-            // rollout ids are < the buffers' lengths, and trajectory slots index a buffer sized for them.
-            unsafe {
-                gpu.device.create_shader_module_trusted(
-                    wgpu::ShaderModuleDescriptor {
-                        label: Some("rollout.wgsl"),
-                        source: wgpu::ShaderSource::Wgsl(source.into()),
-                    },
-                    wgpu::ShaderRuntimeChecks::unchecked(),
-                )
-            }
-        })?;
-        let pipeline = gpu.checked("creating the rollout pipeline", || {
-            gpu.device
-                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some("rollout"),
-                    layout: None,
-                    module: &module,
-                    entry_point: Some("main"),
-                    compilation_options: Default::default(),
-                    cache: None,
-                })
-        })?;
+        // SAFETY: every index is in bounds by construction: loops run to the compile-time N or to n_points
+        // (≤ MAX_POINTS, checked in `params`), point links are < N (checked when the study is resolved), rollout
+        // ids are < the buffers' lengths, and trajectory slots index a buffer sized for them.
+        let pipeline = unsafe { gpu.trusted_compute_pipeline("rollout", specialise(n))? };
         Ok(RolloutKernel { gpu, pipeline, n })
     }
 

@@ -142,33 +142,10 @@ impl<'g> SweepKernel<'g> {
         }
         let source = specialise(n);
         spec.validate()?;
-        let module = gpu.checked("compiling shaders/sweep.wgsl", || {
-            // SAFETY: every index in the kernel is in bounds by construction: loops run to the compile-time N or
-            // to `n_points` (the length of the points buffer), point links are < N (checked by
-            // `SweepSpec::validate` above), and `out` is indexed below fields × chunk_cells, its size. Without
-            // the bounds checks and loop guards, the driver can unroll the fixed-size loops and keep the
-            // per-invocation arrays in registers (about 2× faster on lavapipe).
-            unsafe {
-                gpu.device.create_shader_module_trusted(
-                    wgpu::ShaderModuleDescriptor {
-                        label: Some("sweep.wgsl"),
-                        source: wgpu::ShaderSource::Wgsl(source.into()),
-                    },
-                    wgpu::ShaderRuntimeChecks::unchecked(),
-                )
-            }
-        })?;
-        let pipeline = gpu.checked("creating the sweep pipeline", || {
-            gpu.device
-                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some("sweep"),
-                    layout: None,
-                    module: &module,
-                    entry_point: Some("main"),
-                    compilation_options: Default::default(),
-                    cache: None,
-                })
-        })?;
+        // SAFETY: every index in the kernel is in bounds by construction: loops run to the compile-time N or to
+        // `n_points` (the length of the points buffer), point links are < N (checked by `SweepSpec::validate`
+        // above), and `out` is indexed below fields × chunk_cells, its size.
+        let pipeline = unsafe { gpu.trusted_compute_pipeline("sweep", source)? };
 
         let mut params = GpuSweepParams::zeroed();
         params.n_points = spec.points.len() as u32;

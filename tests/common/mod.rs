@@ -70,3 +70,17 @@ pub fn gpu() -> Option<forcesweep::gpu::Gpu> {
     }
     g
 }
+
+/// Runs the forcesweep binary: (exit code, stdout, stderr).
+pub fn run_cli(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_forcesweep"))
+        .args(args)
+        .env("NODEVICE_SELECT", "1")
+        .output()
+        .expect("runs the binary");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
