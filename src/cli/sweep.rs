@@ -322,7 +322,12 @@ impl Sweep {
         let gpu = super::open_gpu(a.cpu, a.gpu, &a.gpu_opts)?;
         let dir = AtomicDir::create(&r.out, a.force)?;
         let (result, device) = write_sweep(&r, gpu.as_ref(), dir.path(), true)?;
-        if a.png {
+        if a.png && r.spec.grid.axes.len() < 2 {
+            eprintln!(
+                "notice: --png: heatmaps need two free joints; the {}-link arm's sweep is one-dimensional, no PNGs drawn",
+                r.spec.model.n()
+            );
+        } else if a.png {
             let render = super::render::Render {
                 dir: dir.path().to_path_buf(),
                 out: None,
