@@ -160,7 +160,7 @@ pub fn pixel(f: &Field, st: &HeatStyle, w: u32, h: u32, px: u32, py: u32) -> Rgb
     let j = ((v * f.nj as f32) as usize).min(f.nj - 1);
     let val = f.at(i, j);
     if val.is_nan() {
-        return if (px + py) % 6 == 0 {
+        return if (px + py).is_multiple_of(6) {
             MASK_DARK
         } else {
             MASK_LIGHT
