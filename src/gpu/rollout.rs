@@ -246,6 +246,13 @@ impl<'g> RolloutKernel<'g> {
         });
         let per_slot = params.traj_len as usize * (3 + self.n);
         let traj_len = (slots * per_slot).max(1);
+        if (traj_len * 4) as u64 > dev.limits().max_storage_buffer_binding_size {
+            bail!(
+                "{slots} saved trajectories of {} samples do not fit one GPU buffer; save fewer \
+                 (save_trajectories) or decimate more (trajectory_every)",
+                params.traj_len
+            );
+        }
         let traj_buf = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("rollout trajectories"),
             size: (traj_len * 4) as u64,
