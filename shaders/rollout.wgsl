@@ -5,7 +5,7 @@
 // state, so long runs never block the device.
 //
 // Port of crate::cpu::control, crate::cpu::dynamics and crate::sim; the mathematics and the conventions are
-// documented there. Differences, all for f32: ∇S and the Hessian of S along q̇ by central differences with the
+// documented there. The host prepends shaders/arm.wgsl (H, Cholesky, solves, σ_max, atan2). Differences, all for f32: ∇S and the Hessian of S along q̇ by central differences with the
 // steps `grad_h` and `hess_h` given by the host (larger than the f64 path's, to keep rounding out of them);
 // joint angles accumulated in fixed point (see RolloutState). Keep the structs in sync with src/gpu/rollout.rs (GpuRolloutParams, GpuRolloutIn,
 // GpuRolloutState); tests/gpu_layout.rs checks them against naga's layout.
@@ -95,28 +95,16 @@ struct RolloutState {
 @group(0) @binding(2) var<storage, read_write> states: array<RolloutState>;
 @group(0) @binding(3) var<storage, read_write> traj: array<f32>;
 
-// per-invocation scratch, filled by kinematics() and inertia()
-var<private> p: array<vec2<f32>, NP1>;
-var<private> e: array<vec2<f32>, N>;
-var<private> hA: array<f32, N>;
-var<private> hB: array<vec2<f32>, N>;
-var<private> l: array<f32, N * N>;
-var<private> inv_d: array<f32, N>;
+fn link(k: u32) -> vec4<f32> {
+    return P.links[k];
+}
 
-fn perp(v: vec2<f32>) -> vec2<f32> {
-    return vec2<f32>(-v.y, v.x);
+fn payload_mass() -> f32 {
+    return P.payload;
 }
 
 fn cross2(a: vec2<f32>, b: vec2<f32>) -> f32 {
     return a.x * b.y - a.y * b.x;
-}
-
-// crate::cpu::inverse::singular_values2 (largest)
-fn sigma_max(a: f32, b: f32, c: f32, d: f32) -> f32 {
-    let half = 0.5 * (a * a + b * b + c * c + d * d);
-    let d1 = 0.5 * (a * a + b * b - c * c - d * d);
-    let off = a * c + b * d;
-    return sqrt(half + sqrt(d1 * d1 + off * off));
 }
 
 // (cos q_k, sin q_k) of every joint. The kernel calls trigonometry once per step and reaches the nearby
@@ -163,46 +151,7 @@ fn kinematics(cs: array<vec2<f32>, N>) {
     }
 }
 
-// H through suffix sums (see shaders/sweep.wgsl) and its Cholesky factor; false if H is not positive definite
-fn inertia() -> bool {
-    var a_next = 0.0;
-    var b_next = vec2<f32>(0.0, 0.0);
-    var m_next = P.payload;
-    for (var kk = 0u; kk < N; kk++) {
-        let j = N - 1u - kk;
-        let lk = P.links[j];
-        a_next = a_next + 2.0 * lk.x * dot(e[j], b_next) + lk.x * lk.x * m_next + lk.y * lk.z * lk.z + lk.w;
-        b_next = b_next + (m_next * lk.x + lk.y * lk.z) * e[j];
-        m_next = m_next + lk.y;
-        hA[j] = a_next;
-        hB[j] = b_next;
-    }
-    var ok = true;
-    for (var j = 0u; j < N; j++) {
-        for (var i = 0u; i < N; i++) {
-            var acc = hA[i] + dot(p[i] - p[j], hB[i]);
-            for (var k = 0u; k < N; k++) {
-                acc -= select(0.0, l[i * N + k] * l[j * N + k], k < j);
-            }
-            if (i == j) {
-                ok = ok && acc > 0.0;
-                let d = sqrt(max(acc, 1e-30));
-                l[j * N + j] = d;
-                inv_d[j] = 1.0 / d;
-            } else {
-                l[i * N + j] = select(0.0, acc * inv_d[j], i > j);
-            }
-        }
-    }
-    return ok;
-}
-
-fn h_entry(i: u32, j: u32) -> f32 {
-    let a = max(i, j);
-    let b = min(i, j);
-    return hA[a] + dot(p[a] - p[b], hB[a]);
-}
-
+// H v (arm.wgsl's h_entry)
 fn h_mul(v: array<f32, N>) -> array<f32, N> {
     var out: array<f32, N>;
     for (var i = 0u; i < N; i++) {
@@ -213,27 +162,6 @@ fn h_mul(v: array<f32, N>) -> array<f32, N> {
         out[i] = acc;
     }
     return out;
-}
-
-// H⁻¹ b from the Cholesky factor
-fn solve(b: array<f32, N>) -> array<f32, N> {
-    var x: array<f32, N>;
-    for (var i = 0u; i < N; i++) {
-        var a = b[i];
-        for (var k = 0u; k < N; k++) {
-            a -= select(0.0, l[i * N + k], k < i) * x[k];
-        }
-        x[i] = a * inv_d[i];
-    }
-    for (var kk = 0u; kk < N; kk++) {
-        let i = N - 1u - kk;
-        var a = x[i];
-        for (var k = 0u; k < N; k++) {
-            a -= select(0.0, l[k * N + i], k > i) * x[k];
-        }
-        x[i] = a * inv_d[i];
-    }
-    return x;
 }
 
 // a body point r = p_link + d e_link, without indexing by a run-time value

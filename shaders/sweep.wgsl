@@ -2,7 +2,7 @@
 // of the last two joints, for several force points in one pass. f32.
 //
 // Port of crate::cpu::{ik, kinematics, dynamics::inertia, inverse, measures}; the mathematics and the equation
-// numbers are documented there. Keep the structs in sync with src/gpu/sweep.rs (GpuAxis, GpuLink, GpuPoint,
+// numbers are documented there. The host prepends shaders/arm.wgsl (H, Cholesky, solves, σ_max, atan2). Keep the structs in sync with src/gpu/sweep.rs (GpuAxis, GpuLink, GpuPoint,
 // GpuSweepParams); tests/gpu_layout.rs checks them against naga's layouter.
 //
 // Output (one f32 array, field-major over the chunk's cells, crate::sweep::Layout): first the measures, field
@@ -64,18 +64,6 @@ struct Params {
 @group(0) @binding(1) var<storage, read> points: array<Point>;
 @group(0) @binding(2) var<storage, read_write> out: array<f32>;
 
-fn perp(v: vec2<f32>) -> vec2<f32> {
-    return vec2<f32>(-v.y, v.x);
-}
-
-// Largest singular value of [[a, b], [c, d]] (crate::cpu::inverse::singular_values2).
-fn sigma_max(a: f32, b: f32, c: f32, d: f32) -> f32 {
-    let half = 0.5 * (a * a + b * b + c * c + d * d);
-    let d1 = 0.5 * (a * a + b * b - c * c - d * d);
-    let off = a * c + b * d;
-    return sqrt(half + sqrt(d1 * d1 + off * off));
-}
-
 fn nan() -> f32 {
     return bitcast<f32>(P.nan_bits);
 }
@@ -84,34 +72,13 @@ fn inf() -> f32 {
     return bitcast<f32>(P.inf_bits);
 }
 
-// atan2 with ~2e-7 relative error (Cephes atanf: octant reduction to |t| ≤ tan(π/8), then a minimax
-// polynomial). The built-in atan2/acos of some drivers (lavapipe among them) are accurate to only ~1e-4 rad.
-fn atan2_acc(y: f32, x: f32) -> f32 {
-    let ax = abs(x);
-    let ay = abs(y);
-    let swap = ay > ax;
-    let num = select(ay, ax, swap);
-    let den = select(ax, ay, swap);
-    var t = 0.0;
-    if (den > 0.0) {
-        t = num / den; // in [0, 1]
-    }
-    var base = 0.0;
-    var u = t;
-    if (t > 0.41421356) {
-        base = 0.78539816;
-        u = (t - 1.0) / (t + 1.0);
-    }
-    let z = u * u;
-    var a = base + ((((8.05374449538e-2 * z - 1.38776856032e-1) * z + 1.99777106478e-1) * z
-        - 3.33329491539e-1) * z * u + u);
-    if (swap) {
-        a = 1.5707963 - a;
-    }
-    if (x < 0.0) {
-        a = 3.1415927 - a;
-    }
-    return select(a, -a, y < 0.0);
+fn link(k: u32) -> vec4<f32> {
+    let l = P.links[k];
+    return vec4<f32>(l.length, l.mass, l.com, l.inertia);
+}
+
+fn payload_mass() -> f32 {
+    return P.payload;
 }
 
 fn grid_value(k: u32, i: u32) -> f32 {
@@ -144,9 +111,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         qf[k] = grid_value(k, sum % count);
     }
 
-    // forward kinematics of the free part (crate::cpu::kinematics)
-    var p: array<vec2<f32>, NP1>;
-    var e: array<vec2<f32>, N>;
+    // forward kinematics of the free part (crate::cpu::kinematics), into the scratch p and e of arm.wgsl
     p[0] = vec2<f32>(0.0, 0.0);
     // e(θ_k) by composing the rotations of the joints (trig only on arguments in [−π, π])
     var dir = vec2<f32>(1.0, 0.0);
@@ -210,47 +175,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         p[N] = p[N - 1u] + lb * e2;
         let x = p[N];
 
-        // H (crate::cpu::dynamics::inertia) through suffix sums over the bodies beyond joint j:
-        //   A_j = Σ_{k≥j} (m_k ‖c_k − p_j‖² + I_k) + m_L ‖x − p_j‖²,  B_j = Σ_{k≥j} m_k (c_k − p_j) + m_L (x − p_j),
-        //   H_ij = A_j + (p_j − p_i)·B_j  (i ≤ j),
-        // built from joint n down with relative vectors only: A_j = A_{j+1} + 2 l_j e_j·B_{j+1} + l_j² M_{j+1}
-        // + m_j l_c,j² + I_j and B_j = B_{j+1} + (M_{j+1} l_j + m_j l_c,j) e_j, M_{j+1} = mass beyond joint j.
-        var hA: array<f32, N>;
-        var hB: array<vec2<f32>, N>;
-        var a_next = 0.0;
-        var b_next = vec2<f32>(0.0, 0.0);
-        var m_next = P.payload;
-        for (var kk = 0u; kk < N; kk++) {
-            let j = N - 1u - kk;
-            let lk = P.links[j];
-            let ej = e[j];
-            a_next = a_next + 2.0 * lk.length * dot(ej, b_next) + lk.length * lk.length * m_next
-                + lk.mass * lk.com * lk.com + lk.inertia;
-            b_next = b_next + (m_next * lk.length + lk.mass * lk.com) * ej;
-            m_next = m_next + lk.mass;
-            hA[j] = a_next;
-            hB[j] = b_next;
-        }
-        // Cholesky H = L Lᵀ (lower, row-major in l). Every loop runs over the full 0..N with masks instead of
-        // triangular bounds, so that the driver can unroll it completely and keep `l` in registers.
-        var l: array<f32, N * N>;
-        var inv_d: array<f32, N>;
-        for (var j = 0u; j < N; j++) {
-            for (var i = 0u; i < N; i++) {
-                // H_ij with i ≥ j is H_ji = A_i + (p_i − p_j)·B_i
-                var acc = hA[i] + dot(p[i] - p[j], hB[i]);
-                for (var k = 0u; k < N; k++) {
-                    acc -= select(0.0, l[i * N + k] * l[j * N + k], k < j);
-                }
-                if (i == j) {
-                    let d = sqrt(max(acc, 0.0));
-                    l[j * N + j] = d;
-                    inv_d[j] = 1.0 / d;
-                } else {
-                    l[i * N + j] = select(0.0, acc * inv_d[j], i > j);
-                }
-            }
-        }
+        // H and its Cholesky factor (arm.wgsl)
+        let h_ok = inertia();
         // J (crate::cpu::kinematics::jacobian): column j = ẑ × (x − p_j); X = H⁻¹ Jᵀ (two right-hand sides)
         var j0: array<f32, N>;
         var j1: array<f32, N>;
@@ -265,31 +191,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             g01 += col.x * col.y;
             g11 += col.y * col.y;
         }
-        var x0: array<f32, N>;
-        var x1: array<f32, N>;
-        for (var i = 0u; i < N; i++) {
-            var a0 = j0[i];
-            var a1 = j1[i];
-            for (var k = 0u; k < N; k++) {
-                let lik = select(0.0, l[i * N + k], k < i);
-                a0 -= lik * x0[k];
-                a1 -= lik * x1[k];
-            }
-            x0[i] = a0 * inv_d[i];
-            x1[i] = a1 * inv_d[i];
-        }
-        for (var kk = 0u; kk < N; kk++) {
-            let i = N - 1u - kk;
-            var a0 = x0[i];
-            var a1 = x1[i];
-            for (var k = 0u; k < N; k++) {
-                let lki = select(0.0, l[k * N + i], k > i);
-                a0 -= lki * x0[k];
-                a1 -= lki * x1[k];
-            }
-            x0[i] = a0 * inv_d[i];
-            x1[i] = a1 * inv_d[i];
-        }
+        let x0 = solve(j0);
+        let x1 = solve(j1);
         // M = J H⁻¹ Jᵀ (symmetric); G = J Jᵀ
         var m00 = 0.0;
         var m01 = 0.0;
@@ -302,7 +205,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let g_det = g00 * g11 - g01 * g01;
         let m_det = m00 * m11 - m01 * m01;
         // f32 singularity rule: (σ_min/σ_max)² of J below 1e-12 relative, i.e. det(G) ≤ 1e-12 tr(G)²
-        let singular = !(g_det > 1e-12 * (g00 + g11) * (g00 + g11)) || !(m_det > 0.0);
+        let singular = !(g_det > 1e-12 * (g00 + g11) * (g00 + g11)) || !(m_det > 0.0) || !h_ok;
 
         if (P.write_aux != 0u) {
             out[fa * cells + cell] = 1.0;

@@ -3,9 +3,7 @@
 
 use std::mem::{align_of, offset_of, size_of};
 
-use forcesweep::gpu::sweep::{
-    GpuAxis, GpuLink, GpuPoint, GpuSweepParams, MAX_AXES, MAX_LINKS, SHADER,
-};
+use forcesweep::gpu::sweep::{GpuAxis, GpuLink, GpuPoint, GpuSweepParams, MAX_AXES, MAX_LINKS};
 
 fn wgsl_struct(
     module: &naga::Module,
@@ -64,7 +62,8 @@ fn check(
 
 #[test]
 fn rust_mirrors_match_naga_layout() {
-    let module = naga::front::wgsl::parse_str(SHADER).expect("shaders/sweep.wgsl parses");
+    let module = naga::front::wgsl::parse_str(&forcesweep::gpu::sweep::specialise(4))
+        .expect("shaders/sweep.wgsl parses");
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).expect("layout");
     macro_rules! members {
@@ -124,7 +123,7 @@ fn rollout_and_heatmap_mirrors_match_naga_layout() {
     macro_rules! members {
         ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
     }
-    let module = naga::front::wgsl::parse_str(forcesweep::gpu::rollout::SHADER)
+    let module = naga::front::wgsl::parse_str(&forcesweep::gpu::rollout::specialise(4))
         .expect("rollout.wgsl parses");
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).expect("layout");

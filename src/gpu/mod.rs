@@ -5,6 +5,19 @@
 //!
 //! pollster is used only here, at the outer edge: everything above this module is synchronous.
 
+/// Arm mathematics shared by the compute kernels (H, its Cholesky factor, solves, σ_max, atan2).
+pub const ARM_PRELUDE: &str = include_str!("../../shaders/arm.wgsl");
+
+/// A compute kernel's WGSL for an n-link arm: the shared prelude, then the kernel with its `const N` line set.
+pub fn kernel_source(kernel: &str, n: usize) -> String {
+    const N_LINE: &str = "const N: u32 = 4u;";
+    assert!(kernel.contains(N_LINE), "a kernel must declare `{N_LINE}`");
+    format!(
+        "{ARM_PRELUDE}\n{}",
+        kernel.replacen(N_LINE, &format!("const N: u32 = {n}u;"), 1)
+    )
+}
+
 pub mod heatmap;
 pub mod rollout;
 pub mod sweep;

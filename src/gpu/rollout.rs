@@ -14,7 +14,6 @@ use super::Gpu;
 use crate::sim::{Sim, Trajectory};
 
 pub const SHADER: &str = include_str!("../../shaders/rollout.wgsl");
-const N_LINE: &str = "const N: u32 = 4u;";
 pub const MAX_LINKS: usize = 16;
 pub const MAX_POINTS: usize = 8;
 /// f32 central-difference steps of ∇S and of the Hessian along q̇ (the f64 path uses 1e-5 and 1e-4; in f32
@@ -105,11 +104,7 @@ pub fn reason(code: u32) -> &'static str {
 
 /// The specialised shader text for an n-link arm.
 pub fn specialise(n: usize) -> String {
-    assert!(
-        SHADER.contains(N_LINE),
-        "shaders/rollout.wgsl must declare `{N_LINE}`"
-    );
-    SHADER.replacen(N_LINE, &format!("const N: u32 = {n}u;"), 1)
+    super::kernel_source(SHADER, n)
 }
 
 /// The parameters shared by every rollout of a batch, from a template simulation.

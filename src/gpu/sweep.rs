@@ -13,8 +13,6 @@ use crate::sweep::{Layout, SweepSpec};
 
 /// The kernel source, specialised per arm by [`specialise`].
 pub const SHADER: &str = include_str!("../../shaders/sweep.wgsl");
-/// The line of [`SHADER`] that fixes the number of links.
-const N_LINE: &str = "const N: u32 = 4u;";
 /// Most free axes (n − 2) and links the kernel's parameter block holds.
 pub const MAX_AXES: usize = 14;
 pub const MAX_LINKS: usize = 16;
@@ -78,11 +76,7 @@ pub struct GpuSweepParams {
 
 /// The shader text for an n-link arm.
 pub fn specialise(n: usize) -> String {
-    assert!(
-        SHADER.contains(N_LINE),
-        "shaders/sweep.wgsl must declare `{N_LINE}`"
-    );
-    SHADER.replacen(N_LINE, &format!("const N: u32 = {n}u;"), 1)
+    super::kernel_source(SHADER, n)
 }
 
 /// The compiled kernel for one arm size plus its buffers, sized for chunks of up to `max_chunk` cells and reused
