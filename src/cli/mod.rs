@@ -42,7 +42,7 @@ pub enum Command {
     Validate(validate::Validate),
     /// Throughput figures.
     Bench(bench::Bench),
-    /// The paper's figures 6–10 with an index.html.
+    /// The paper's figures 6–13 with an index.html (sweeps, maps and closed-loop runs).
     Paper(paper::Paper),
     /// PNGs of a sweep's fields.
     Render(render::Render),
