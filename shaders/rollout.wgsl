@@ -223,17 +223,101 @@ fn objective(cs: array<vec2<f32>, N>) -> f32 {
     return objective_x(jx.x0, jx.x1);
 }
 
+// J_r w for a point r on link `lk`: Σ_{c ≤ lk} w_c ẑ × (r − p_c)
+fn jw(r: vec2<f32>, lk: u32, w: array<f32, N>) -> vec2<f32> {
+    var acc = vec2<f32>(0.0);
+    for (var c = 0u; c < N; c++) {
+        acc += select(0.0, w[c], c <= lk) * perp(r - p[c]);
+    }
+    return acc;
+}
+
+// (∂J_r/∂q_k) w = −Σ_{c ≤ lk} w_c (r − p_max(c,k)) for k ≤ lk, else 0
+fn djw(r: vec2<f32>, lk: u32, w: array<f32, N>, k: u32) -> vec2<f32> {
+    var acc = vec2<f32>(0.0);
+    for (var c = 0u; c < N; c++) {
+        acc -= select(0.0, w[c], c <= lk) * (r - p[max(c, k)]);
+    }
+    return select(vec2<f32>(0.0), acc, k <= lk);
+}
+
+struct Triplet {
+    u: vec2<f32>,
+    v: vec2<f32>,
+}
+
+// the largest singular vectors of [[a, b], [c, d]] (crate::cpu::measures::top_singular)
+fn top_singular(a: f32, b: f32, c: f32, d: f32) -> Triplet {
+    let pp = a * a + c * c;
+    let qq = a * b + c * d;
+    let rr = b * b + d * d;
+    let lam = 0.5 * (pp + rr) + sqrt(0.25 * (pp - rr) * (pp - rr) + qq * qq);
+    var v = select(vec2<f32>(qq, lam - pp), vec2<f32>(lam - rr, qq), pp >= rr);
+    let nv = length(v);
+    v = select(vec2<f32>(1.0, 0.0), v / nv, nv > 0.0);
+    let dv = vec2<f32>(a * v.x + b * v.y, c * v.x + d * v.y);
+    let s = length(dv);
+    return Triplet(select(vec2<f32>(1.0, 0.0), dv / s, s > 0.0), v);
+}
+
+// ∇S analytic (crate::cpu::measures::sensitivity_gradient, where the formulas are derived)
 fn gradient(cs: array<vec2<f32>, N>) -> array<f32, N> {
+    kinematics(cs);
+    _ = inertia();
+    let jx = jac_x();
+    let x = p[N];
     var g: array<f32, N>;
-    let h = P.grad_h;
-    let r = small_rot(h);
-    let rm = vec2<f32>(r.x, -r.y);
-    for (var k = 0u; k < N; k++) {
-        var up = cs;
-        var down = cs;
-        up[k] = rot(cs[k], r);
-        down[k] = rot(cs[k], rm);
-        g[k] = (objective(up) - objective(down)) / (2.0 * h);
+    for (var pi = 0u; pi < P.n_points; pi++) {
+        let pt = P.points[pi];
+        let lk = u32(pt.x);
+        let r = body_point(lk, pt.y);
+        var f0: array<f32, N>;
+        var f1: array<f32, N>;
+        for (var k = 0u; k < N; k++) {
+            let col = select(0.0, 1.0, k <= lk) * perp(r - p[k]);
+            f0[k] = col.x;
+            f1[k] = col.y;
+        }
+        let xf0 = solve(f0);
+        let xf1 = solve(f1);
+        var d00 = 0.0;
+        var d01 = 0.0;
+        var d10 = 0.0;
+        var d11 = 0.0;
+        for (var k = 0u; k < N; k++) {
+            d00 += jx.j0[k] * xf0[k];
+            d01 += jx.j0[k] * xf1[k];
+            d10 += jx.j1[k] * xf0[k];
+            d11 += jx.j1[k] * xf1[k];
+        }
+        let sv = top_singular(d00, d01, d10, d11);
+        var a: array<f32, N>;
+        var b: array<f32, N>;
+        for (var k = 0u; k < N; k++) {
+            a[k] = xf0[k] * sv.v.x + xf1[k] * sv.v.y;
+            b[k] = jx.x0[k] * sv.u.x + jx.x1[k] * sv.u.y;
+        }
+        // the bodies of H: the COM of each link, then the payload at the tip
+        var ja: array<vec2<f32>, NP1>;
+        var jb: array<vec2<f32>, NP1>;
+        var cm: array<vec2<f32>, NP1>;
+        for (var m = 0u; m < N; m++) {
+            cm[m] = p[m] + P.links[m].z * e[m];
+            ja[m] = jw(cm[m], m, a);
+            jb[m] = jw(cm[m], m, b);
+        }
+        cm[N] = x;
+        ja[N] = jw(x, N - 1u, a);
+        jb[N] = jw(x, N - 1u, b);
+        for (var k = 0u; k < N; k++) {
+            var dk = dot(sv.u, djw(x, N - 1u, a, k)) + dot(sv.v, djw(r, lk, b, k));
+            for (var m = 0u; m < NP1; m++) {
+                let lm = min(m, N - 1u);
+                let mass = select(P.links[lm].y, P.payload, m == N);
+                dk -= mass * (dot(djw(cm[m], lm, b, k), ja[m]) + dot(jb[m], djw(cm[m], lm, a, k)));
+            }
+            g[k] += pt.z * dk;
+        }
     }
     return g;
 }

@@ -268,7 +268,7 @@ pub struct Study {
     pub model: Model,
     /// The template simulation of each inverse (its force, q0 and gains are replaced per rollout).
     pub templates: Vec<Sim>,
-    /// Central-difference steps of ∇S and of its derivative along q̇ on the f64 path (the defaults of
+    /// ∇S step (0: analytic) and the step of its derivative along q̇ on the f64 path (the defaults of
     /// `crate::cpu::control`; validation also runs the GPU's).
     pub cd_steps: (f64, f64),
 }

@@ -499,7 +499,7 @@ impl Sim {
             points,
             phi_dot: cfg.phi_dot,
             compensate_friction: cfg.compensate_friction,
-            grad_step: crate::cpu::control::GRAD_STEP,
+            grad_step: 0.0,
             hess_step: crate::cpu::control::HESS_STEP,
         };
         let trajectory = Trajectory::new(&cfg.trajectory)?;

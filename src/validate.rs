@@ -429,8 +429,9 @@ pub struct RolloutQuantity {
 pub struct RolloutReport {
     pub rollouts: usize,
     pub compared: usize,
-    /// Rollouts whose f64 statistics move by more than the tolerance when only the finite-difference steps of
-    /// ∇S change (from the f64 path's to the GPU's): they sit at a bifurcation of the null-space flow.
+    /// Rollouts whose f64 statistics move by more than the tolerance when only the finite-difference step of the
+    /// derivative of ∇S along q̇ changes (from the f64 path's to the GPU's): they sit at a bifurcation of the
+    /// null-space flow, where any rounding picks the branch.
     pub excluded_sensitive: usize,
     pub diverged_mismatches: usize,
     pub quantities: Vec<RolloutQuantity>,

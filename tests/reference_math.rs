@@ -532,3 +532,52 @@ fn evaluate_refuses_singular_configurations() {
     .unwrap_err();
     assert!(e.to_string().contains("singular"), "{e}");
 }
+
+#[test]
+fn analytic_gradient_of_s_matches_central_differences() {
+    use forcesweep::cpu::measures::sensitivity_gradient;
+    let mut r = rng(22);
+    let mut checked = 0;
+    for (m, q) in cases(12, CASES) {
+        let at = random_point(&mut r, &m);
+        let j = jacobian(&m, &q);
+        let h = inertia(&m, &q);
+        let jf = point_jacobian(&m, &q, at);
+        // skip near-degenerate σ₁ ≈ σ₂, where s has a kink
+        let svd = forcesweep::cpu::measures::dynamic_map(&j, &h, &jf)
+            .unwrap()
+            .svd(false, false);
+        let (s1, s2) = (svd.singular_values.max(), svd.singular_values.min());
+        if s1 - s2 < 1e-3 * s1 {
+            continue;
+        }
+        let (s, g) = sensitivity_gradient(&m, &q, at).unwrap();
+        assert!((s - s1).abs() < 1e-12 * (1.0 + s1), "s = {s} vs σ₁ = {s1}");
+        let hstep = 1e-6;
+        for k in 0..m.n() {
+            let e = unit(m.n(), k);
+            let sp = sensitivity(
+                &jacobian(&m, &shifted(&q, &e, hstep)),
+                &inertia(&m, &shifted(&q, &e, hstep)),
+                &point_jacobian(&m, &shifted(&q, &e, hstep), at),
+            )
+            .unwrap();
+            let sm = sensitivity(
+                &jacobian(&m, &shifted(&q, &e, -hstep)),
+                &inertia(&m, &shifted(&q, &e, -hstep)),
+                &point_jacobian(&m, &shifted(&q, &e, -hstep), at),
+            )
+            .unwrap();
+            let fd = (sp - sm) / (2.0 * hstep);
+            assert!(
+                (fd - g[k]).abs() < 1e-6 * (1.0 + g.norm()),
+                "n={} {at:?} ∂s/∂q{}: analytic {} vs FD {fd}",
+                m.n(),
+                k + 1,
+                g[k]
+            );
+        }
+        checked += 1;
+    }
+    assert!(checked > 100, "{checked} cases");
+}

@@ -1,7 +1,9 @@
 //! The closed-loop simulation (f64 reference path): the controller of eq. 33 against eq. 36, rest, the paper's
 //! two scenarios, divergence and bad configs.
 
-use forcesweep::cpu::control::{objective, objective_gradient, WeightedPoint};
+use forcesweep::cpu::control::{
+    objective, objective_gradient, objective_gradient_analytic, WeightedPoint,
+};
 use forcesweep::cpu::dynamics::{external_torque, forward_dynamics, inertia};
 use forcesweep::cpu::kinematics::{jacobian, jdot_qdot, point_jacobian, BodyPoint};
 use forcesweep::sim::{run, GainStep, InverseName, Sim, SimConfig, TrajectorySpec};
@@ -238,7 +240,13 @@ fn the_gradient_of_s_agrees_with_directional_differences() {
         [0.4, 1.1, -0.7, 2.0],
         [1.0, -2.0, 0.5, -0.3],
     ] {
-        let g = objective_gradient(&m, &q, &pts).unwrap();
+        let g = objective_gradient_analytic(&m, &q, &pts).unwrap();
+        // the central-difference variant agrees with it
+        let gc = objective_gradient(&m, &q, &pts).unwrap();
+        assert!(
+            (&g - &gc).norm() < 1e-6 * (1.0 + g.norm()),
+            "analytic {g} vs central differences {gc}"
+        );
         for d in [
             [1.0, 0.0, 0.0, 0.0],
             [0.3, -0.5, 0.7, 0.2],

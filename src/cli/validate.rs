@@ -83,7 +83,8 @@ impl Validate {
             if let Some(r) = &roll {
                 println!(
                     "\nrollouts: {} GPU rollouts vs the f64 path; {} compared, {} excluded as sensitive (their f64 \
-                     statistics move by more than the tolerance when only the finite-difference step of ∇s changes), \
+                     statistics move by more than the tolerance when only the finite-difference step of the \
+                     derivative of ∇s along q̇ changes), \
                      {} diverged-flag mismatches",
                     r.rollouts, r.compared, r.excluded_sensitive, r.diverged_mismatches
                 );

@@ -4,7 +4,8 @@
 //! e = x_d − x, ė = ẋ_d − J q̇, N = I − J# J, J# ∈ {J⁺ (26), J̄ (28), J_W⁺ (27)}.
 //!
 //! Null-space velocity (eq. 39/40): φ = k_g K ∇S with S(q) = Σ_i k_i s(q, A_F,i) (one point with k = 1 is eq. 39),
-//! ∇S over all n joints by central differences with step [`GRAD_STEP`], and K diagonal (I by default).
+//! ∇S over all n joints analytic ([`crate::cpu::measures::sensitivity_gradient`]; central differences with a
+//! step `grad_step` > 0 on request), and K diagonal (I by default).
 //! φ̇ = k_g K (∇²S) q̇, the Hessian of S along q̇, by a central difference of ∇S along q̇ with step
 //! [`HESS_STEP`] (forcesweep convention; `phi_dot = "zero"` drops it). φ and φ̇ are only evaluated where k_g ≠ 0.
 //!
@@ -17,7 +18,7 @@ use serde::Serialize;
 use super::dynamics::{coriolis, friction, gravity, inertia};
 use super::inverse::{generalized, null_projector, Inverse};
 use super::kinematics::{jacobian, jdot_qdot, point_jacobian, tip, BodyPoint};
-use super::measures::sensitivity;
+use super::measures::{sensitivity, sensitivity_gradient};
 use super::AlgoError;
 use crate::model::Model;
 
@@ -56,8 +57,9 @@ pub struct Controller {
     pub points: Vec<WeightedPoint>,
     pub phi_dot: PhiDot,
     pub compensate_friction: bool,
-    /// Central-difference steps of ∇S and of its derivative along q̇ ([`GRAD_STEP`], [`HESS_STEP`] by default).
+    /// Step of ∇S by central differences; 0 (the default) for the analytic gradient.
     pub grad_step: f64,
+    /// Step of the central difference of ∇S along q̇ ([`HESS_STEP`] by default).
     pub hess_step: f64,
 }
 
@@ -99,13 +101,29 @@ pub fn objective_gradient(
     objective_gradient_step(model, q, points, GRAD_STEP)
 }
 
-/// ∇S by central differences with step `h`.
+/// ∇S analytic ([`sensitivity_gradient`]).
+pub fn objective_gradient_analytic(
+    model: &Model,
+    q: &[f64],
+    points: &[WeightedPoint],
+) -> Result<DVector<f64>, AlgoError> {
+    let mut g = DVector::zeros(q.len());
+    for p in points {
+        g += p.weight * sensitivity_gradient(model, q, p.at)?.1;
+    }
+    Ok(g)
+}
+
+/// ∇S by central differences with step `h`, or analytic for `h = 0`.
 pub fn objective_gradient_step(
     model: &Model,
     q: &[f64],
     points: &[WeightedPoint],
     h: f64,
 ) -> Result<DVector<f64>, AlgoError> {
+    if h == 0.0 {
+        return objective_gradient_analytic(model, q, points);
+    }
     let n = q.len();
     let mut g = DVector::zeros(n);
     let mut x = q.to_vec();

@@ -300,3 +300,104 @@ fn pinv_and_dyn(
         generalized(&Inverse::Dyn, j, h)?,
     ))
 }
+
+/// The largest singular triplet (σ₁, u₁, v₁) of a 2×2 matrix, D v₁ = σ₁ u₁; v₁ from the symmetric eigenproblem of
+/// DᵀD (the same formulas as the GPU kernels).
+pub fn top_singular(d: &Matrix2<f64>) -> (f64, Vector2<f64>, Vector2<f64>) {
+    let m = d.transpose() * d;
+    let (p, q, r) = (m[(0, 0)], m[(0, 1)], m[(1, 1)]);
+    let lam = 0.5 * (p + r) + (0.5 * (p - r)).hypot(q);
+    let v = if p >= r {
+        Vector2::new(lam - r, q)
+    } else {
+        Vector2::new(q, lam - p)
+    };
+    let v = if v.norm() > 0.0 {
+        v.normalize()
+    } else {
+        Vector2::new(1.0, 0.0)
+    };
+    let dv = d * v;
+    let s = dv.norm();
+    let u = if s > 0.0 {
+        dv / s
+    } else {
+        Vector2::new(1.0, 0.0)
+    };
+    (s, u, v)
+}
+
+/// s(q, A_F) (eq. 31) and its gradient over all n joints, analytic: with D = J H⁻¹ J_Fᵀ = σ₁ u₁ v₁ᵀ + …,
+/// ∂s/∂q_k = u₁ᵀ (∂D/∂q_k) v₁ = u₁ᵀ (∂J/∂q_k) a + v₁ᵀ (∂J_F/∂q_k) b − bᵀ (∂H/∂q_k) a, a = H⁻¹ J_Fᵀ v₁,
+/// b = H⁻¹ Jᵀ u₁. For a body point r on link i, column j ≤ i of its Jacobian is ẑ × (r − p_j), so
+/// (∂J_r/∂q_k) w = −Σ_{j ≤ i} w_j (r − p_max(j,k)) for k ≤ i (and 0 beyond), and bᵀ(∂H/∂q_k)a sums
+/// m [(∂J_c/∂q_k b)·(J_c a) + (J_c b)·(∂J_c/∂q_k a)] over the COMs and the payload (the rotational terms of H
+/// do not depend on q). Where σ₁ = σ₂ s is not differentiable and this returns one of its one-sided slopes.
+pub fn sensitivity_gradient(
+    model: &Model,
+    q: &[f64],
+    at: BodyPoint,
+) -> Result<(f64, DVector<f64>), AlgoError> {
+    use super::kinematics::joint_positions;
+    let n = model.n();
+    let pos = joint_positions(model, q);
+    let j = jacobian(model, q);
+    let chol = inertia(model, q)
+        .cholesky()
+        .ok_or(AlgoError::InertiaNotPd)?;
+    let jf = point_jacobian(model, q, at);
+    let xf = chol.solve(&jf.transpose());
+    let (s, u, v) = top_singular(&to2(&(&j * &xf)));
+    let a = &xf * v;
+    let b = chol.solve(&(j.transpose() * u));
+    // J_r w for a point r on link `link`, and (∂J_r/∂q_k) w
+    let jw = |r: Vector2<f64>, link: usize, w: &DVector<f64>| -> Vector2<f64> {
+        (0..=link).fold(Vector2::zeros(), |acc, c| {
+            let d = r - pos[c];
+            acc + w[c] * Vector2::new(-d.y, d.x)
+        })
+    };
+    let djw = |r: Vector2<f64>, link: usize, w: &DVector<f64>, k: usize| -> Vector2<f64> {
+        if k > link {
+            return Vector2::zeros();
+        }
+        (0..=link).fold(Vector2::zeros(), |acc, c| acc - w[c] * (r - pos[c.max(k)]))
+    };
+    let tip_pt = pos[n];
+    let r_f = point(model, q, at);
+    let mut bodies: Vec<(Vector2<f64>, usize, f64)> = model
+        .links
+        .iter()
+        .enumerate()
+        .map(|(m, l)| {
+            (
+                point(
+                    model,
+                    q,
+                    BodyPoint {
+                        link: m,
+                        dist: l.com,
+                    },
+                ),
+                m,
+                l.mass,
+            )
+        })
+        .collect();
+    bodies.push((tip_pt, n - 1, model.payload));
+    let body_v: Vec<(Vector2<f64>, Vector2<f64>)> = bodies
+        .iter()
+        .map(|&(c, m, _)| (jw(c, m, &a), jw(c, m, &b)))
+        .collect();
+    let mut g = DVector::zeros(n);
+    for k in 0..n {
+        let mut dk = u.dot(&djw(tip_pt, n - 1, &a, k)) + v.dot(&djw(r_f, at.link, &b, k));
+        for (&(c, m, mass), (ja, jb)) in bodies.iter().zip(&body_v) {
+            if mass != 0.0 {
+                dk -= mass * (djw(c, m, &b, k).dot(ja) + jb.dot(&djw(c, m, &a, k)));
+            }
+        }
+        g[k] = dk;
+    }
+    Ok((s, g))
+}

@@ -16,9 +16,10 @@ use crate::sim::{Sim, Trajectory};
 pub const SHADER: &str = include_str!("../../shaders/rollout.wgsl");
 pub const MAX_LINKS: usize = 16;
 pub const MAX_POINTS: usize = 8;
-/// f32 central-difference steps of ∇S and of the Hessian along q̇ (the f64 path uses 1e-5 and 1e-4; in f32
-/// those would drown in rounding).
-pub const GRAD_STEP_F32: f32 = 2e-3;
+/// ∇S is analytic in the kernel as on the f64 path (0 marks it, like `Controller::grad_step`); the derivative of
+/// ∇S along q̇ is a central difference whose f32 step is larger than the f64 path's 1e-4, which would drown in
+/// rounding.
+pub const GRAD_STEP_F32: f32 = 0.0;
 pub const HESS_STEP_F32: f32 = 1e-2;
 
 pub const FLAG_DYN: u32 = 1;
