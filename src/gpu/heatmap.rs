@@ -220,18 +220,7 @@ impl<'g> HeatmapKernel<'g> {
         );
         let index = gpu.queue.submit([enc.finish()]);
         let slice = readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        dev.poll(wgpu::PollType::Wait {
-            submission_index: Some(index),
-            timeout: None,
-        })
-        .context("waiting for the heatmap")?;
-        rx.recv()
-            .context("the GPU dropped the readback")?
-            .context("mapping the heatmap")?;
+        gpu.map_read(&slice, index, "heatmap")?;
         let mut out = Vec::with_capacity((w * h * 4) as usize);
         {
             let data = slice.get_mapped_range().context("reading the heatmap")?;

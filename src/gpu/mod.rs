@@ -212,6 +212,28 @@ impl Gpu {
         })
     }
 
+    /// Maps `slice` for reading once the submission `index` has finished; `what` names it in errors.
+    pub fn map_read(
+        &self,
+        slice: &wgpu::BufferSlice,
+        index: wgpu::SubmissionIndex,
+        what: &str,
+    ) -> anyhow::Result<()> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(index),
+                timeout: None,
+            })
+            .with_context(|| format!("waiting for the {what}"))?;
+        rx.recv()
+            .context("the GPU dropped the readback")?
+            .with_context(|| format!("mapping the {what}"))
+    }
+
     /// Runs `f` inside a validation error scope and turns a captured error into an `anyhow` error.
     pub fn checked<T>(&self, what: &str, f: impl FnOnce() -> T) -> anyhow::Result<T> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);

@@ -339,18 +339,7 @@ fn read<T: Pod>(gpu: &Gpu, buf: &wgpu::Buffer, size: u64) -> anyhow::Result<Vec<
     enc.copy_buffer_to_buffer(buf, 0, &staging, 0, size);
     let idx = gpu.queue.submit([enc.finish()]);
     let slice = staging.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    dev.poll(wgpu::PollType::Wait {
-        submission_index: Some(idx),
-        timeout: None,
-    })
-    .context("waiting for the readback")?;
-    rx.recv()
-        .context("the GPU dropped the readback")?
-        .context("mapping the rollout results")?;
+    gpu.map_read(&slice, idx, "rollout results")?;
     let out = {
         let view = slice
             .get_mapped_range()

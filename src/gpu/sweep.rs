@@ -322,19 +322,7 @@ impl<'g> SweepKernel<'g> {
         let size = (cells * self.layout.fields() * 4) as u64;
         let read = sl.staging.as_ref().unwrap_or(&sl.out_buf);
         let slice = read.slice(..size);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        gpu.device
-            .poll(wgpu::PollType::Wait {
-                submission_index: Some(index),
-                timeout: None,
-            })
-            .context("waiting for the sweep kernel")?;
-        rx.recv()
-            .context("the GPU dropped the readback")?
-            .context("mapping the sweep results")?;
+        gpu.map_read(&slice, index, "sweep results")?;
         let result = {
             let view = slice
                 .get_mapped_range()
