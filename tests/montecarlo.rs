@@ -39,6 +39,20 @@ fn study(dir: &Path, extra: &str) -> String {
     p.to_str().unwrap().to_string()
 }
 
+/// `montecarlo --config cfg --out out` plus `extra`, on the GPU when there is one.
+fn study_args<'a>(cfg: &'a str, out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut a = vec![
+        "montecarlo",
+        "--config",
+        cfg,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    a.extend_from_slice(extra);
+    a.extend(engine());
+    a
+}
+
 fn engine() -> Vec<&'static str> {
     if common::gpu().is_some() {
         vec![]
@@ -77,27 +91,12 @@ fn batches_shards_and_merge_give_the_same_bytes() {
     let t = tmp.path();
     let cfg = study(t, "");
     let cfg_b = study(t, "batch = 5\n");
-    let e = engine();
     let whole = t.join("whole");
-    let mut a = vec![
-        "montecarlo",
-        "--config",
-        &cfg,
-        "--out",
-        whole.to_str().unwrap(),
-    ];
-    a.extend(&e);
+    let a = study_args(&cfg, &whole, &[]);
     ok(&a);
     // another batch size: the same rollouts (only config.toml records the batch)
     let other = t.join("other");
-    let mut a = vec![
-        "montecarlo",
-        "--config",
-        &cfg_b,
-        "--out",
-        other.to_str().unwrap(),
-    ];
-    a.extend(&e);
+    let a = study_args(&cfg_b, &other, &[]);
     ok(&a);
     assert_eq!(
         bytes(&whole.join("rollouts.csv")),
@@ -108,16 +107,7 @@ fn batches_shards_and_merge_give_the_same_bytes() {
     for i in 0..3 {
         let d = t.join(format!("s{i}"));
         let shard = format!("{i}/3");
-        let mut a = vec![
-            "montecarlo",
-            "--config",
-            &cfg,
-            "--shard",
-            &shard,
-            "--out",
-            d.to_str().unwrap(),
-        ];
-        a.extend(&e);
+        let a = study_args(&cfg, &d, &["--shard", &shard]);
         ok(&a);
         shards.push(d);
     }
@@ -161,26 +151,11 @@ fn an_interrupted_study_resumes_to_the_same_result() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
     let cfg = study(t, "batch = 4\n");
-    let e = engine();
     let whole = t.join("whole");
-    let mut a = vec![
-        "montecarlo",
-        "--config",
-        &cfg,
-        "--out",
-        whole.to_str().unwrap(),
-    ];
-    a.extend(&e);
+    let a = study_args(&cfg, &whole, &[]);
     ok(&a);
     let cut = t.join("cut");
-    let mut a = vec![
-        "montecarlo",
-        "--config",
-        &cfg,
-        "--out",
-        cut.to_str().unwrap(),
-    ];
-    a.extend(&e);
+    let mut a = study_args(&cfg, &cut, &[]);
     let (code, err) = run(&a, &[("FORCESWEEP_STOP_AFTER_BATCHES", "2")]);
     assert_eq!(code, 1, "{err}");
     assert!(!cut.exists(), "no output until the study is complete");
@@ -218,14 +193,7 @@ fn diverging_rollouts_are_flagged_and_the_rest_of_the_batch_survives() {
     );
     std::fs::write(&cfg, text).unwrap();
     let out = t.join("div");
-    let mut a = vec![
-        "montecarlo",
-        "--config",
-        &cfg,
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    a.extend(engine());
+    let a = study_args(&cfg, &out, &[]);
     ok(&a);
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -264,14 +232,7 @@ fn outputs_and_bad_input() {
     let t = tmp.path();
     let cfg = study(t, "");
     let out = t.join("o");
-    let mut a = vec![
-        "montecarlo",
-        "--config",
-        &cfg,
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    a.extend(engine());
+    let a = study_args(&cfg, &out, &[]);
     ok(&a);
     for f in [
         "rollouts.csv",

@@ -489,15 +489,7 @@ fn polar_figure(
         HAlign::Right,
         VAlign::Baseline,
     );
-    c.text(
-        note,
-        16.0,
-        888.0,
-        10.0,
-        GREY,
-        HAlign::Left,
-        VAlign::Baseline,
-    );
+    c.footnote(note);
     Ok((c, numbers))
 }
 
@@ -588,15 +580,7 @@ fn body_maps(sd: &SweepDir, renderer: &Renderer, note: &str) -> anyhow::Result<(
             "s",
         )?;
     }
-    c.text(
-        note,
-        16.0,
-        458.0,
-        10.0,
-        GREY,
-        HAlign::Left,
-        VAlign::Baseline,
-    );
+    c.footnote(note);
     Ok((c, numbers))
 }
 
@@ -682,15 +666,7 @@ fn body_spread(sd: &SweepDir, note: &str) -> anyhow::Result<(Canvas, Numbers, St
             "s over the redundant space",
         ),
     );
-    c.text(
-        note,
-        16.0,
-        548.0,
-        10.0,
-        GREY,
-        HAlign::Left,
-        VAlign::Baseline,
-    );
+    c.footnote(note);
     let spread: Vec<f64> = hi.iter().zip(&lo).map(|(b, a)| b - a).collect();
     let (imax, smax) =
         spread.iter().enumerate().fold(

@@ -346,6 +346,12 @@ impl Canvas {
         }
     }
 
+    /// A small grey note along the bottom edge (provenance: device, settings).
+    pub fn footnote(&mut self, note: &str) {
+        let y = self.height() as f32 - 12.0;
+        self.text(note, 16.0, y, 10.0, GREY, HAlign::Left, VAlign::Baseline);
+    }
+
     /// Draws a text rotated 90° counter-clockwise, centred at (x, y) (for vertical axis labels).
     pub fn text_vertical(&mut self, s: &str, x: f32, y: f32, size: f32, c: Rgb) {
         let w = self.text_width(s, size).ceil() as u32 + 4;

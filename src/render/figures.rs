@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use nalgebra::Vector2;
 
-use super::canvas::{Canvas, HAlign, VAlign, BLACK, GREY};
+use super::canvas::{Canvas, HAlign, VAlign, BLACK};
 use super::colormap::Colormap;
 use super::heatmap::{
     draw_colorbar, draw_heatmap, fmt_num, Field, HeatStyle, PlotRect, Renderer, Scale,
@@ -239,15 +239,7 @@ pub fn map_figure(
             VAlign::Middle,
         );
     }
-    c.text(
-        note,
-        16.0,
-        588.0,
-        10.0,
-        GREY,
-        HAlign::Left,
-        VAlign::Baseline,
-    );
+    c.footnote(note);
     Ok(c)
 }
 
@@ -322,15 +314,7 @@ pub fn pair_figure(
         renderer,
         colorbar_label,
     )?;
-    c.text(
-        note,
-        16.0,
-        588.0,
-        10.0,
-        GREY,
-        HAlign::Left,
-        VAlign::Baseline,
-    );
+    c.footnote(note);
     Ok(c)
 }
 

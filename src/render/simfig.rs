@@ -145,15 +145,7 @@ pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas
             VAlign::Middle,
         );
     }
-    c.text(
-        note,
-        16.0,
-        888.0,
-        10.0,
-        GREY,
-        HAlign::Left,
-        VAlign::Baseline,
-    );
+    c.footnote(note);
     c
 }
 
@@ -232,15 +224,7 @@ pub fn path_figure(
             VAlign::Baseline,
         );
     }
-    c.text(
-        note,
-        16.0,
-        588.0,
-        10.0,
-        GREY,
-        HAlign::Left,
-        VAlign::Baseline,
-    );
+    c.footnote(note);
     Ok(c)
 }
 
@@ -354,14 +338,6 @@ pub fn pair_runs_figure(runs: [(&Sim, &SimResult, &str); 2], title: &str, note: 
             .collect();
         c.polyline(&path, 1.5, ORANGE, false);
     }
-    c.text(
-        note,
-        16.0,
-        888.0,
-        10.0,
-        GREY,
-        HAlign::Left,
-        VAlign::Baseline,
-    );
+    c.footnote(note);
     c
 }
