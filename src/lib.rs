@@ -5,12 +5,16 @@
 //! path ([`cpu`]), the arm model ([`model`]) and the command-line interface ([`cli`]).
 
 pub mod cli;
+pub mod colour;
 pub mod cpu;
 pub mod gpu;
 pub mod model;
 pub mod montecarlo;
+pub mod paper;
 pub mod render;
 pub mod sim;
+pub mod spec;
+pub mod store;
 pub mod sweep;
 pub mod util;
 pub mod validate;

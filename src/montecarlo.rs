@@ -1313,7 +1313,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<()> {
             expect * study.variants(0).len()
         );
     }
-    let dir = crate::sweep::AtomicDir::create(out, force)?;
+    let dir = crate::util::AtomicDir::create(out, force)?;
     write_outputs(dir.path(), &study, &rows, &saved, None)?;
     dir.commit()?;
     Ok(())

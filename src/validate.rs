@@ -30,6 +30,7 @@ use crate::cpu::BodyPoint;
 use crate::gpu::sweep::SweepKernel;
 use crate::gpu::Gpu;
 use crate::model::Model;
+use crate::spec::ChunkEngine;
 use crate::sweep::{cpu_cell, SweepSpec, MEASURES};
 
 /// Cells with |c| > 1 − this are excluded (boundary of 𝒜).

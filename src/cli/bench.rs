@@ -11,7 +11,8 @@ use crate::cpu::BodyPoint;
 use crate::gpu::sweep::SweepKernel;
 use crate::gpu::{Gpu, GpuOptions};
 use crate::model::Model;
-use crate::sweep::{run, Engine, SweepSpec};
+use crate::sweep::reference::Reference;
+use crate::sweep::{run, SweepSpec};
 
 #[derive(Debug, Args)]
 pub struct Bench {
@@ -252,7 +253,7 @@ impl BenchSweep {
         let mut out = serde_json::Map::new();
         if let Some(gpu) = Gpu::new(&self.gpu_opts)? {
             let spec = paper_spec(self.grid);
-            let mut engine = Engine::Gpu(Box::new(SweepKernel::new(&gpu, &spec, false)?));
+            let mut engine = SweepKernel::new(&gpu, &spec, false)?;
             // warm-up: pipeline compilation and first dispatch
             let warm = paper_spec(64);
             run(&warm, &mut engine, &mut [], false)?;
@@ -281,7 +282,7 @@ impl BenchSweep {
         }
         if !self.no_cpu {
             let spec = paper_spec(self.cpu_grid);
-            let mut engine = Engine::Cpu;
+            let mut engine = Reference::new(&spec);
             run(&paper_spec(16), &mut engine, &mut [], false)?;
             let (times, _) = self.timed(|| run(&spec, &mut engine, &mut [], false).map(|_| ()))?;
             let configs = 2.0 * spec.cells() as f64;

@@ -67,8 +67,28 @@ impl Cli {
     }
 }
 
-/// The GPU for a command: `None` with `--cpu`; with no adapter, an error under `--gpu`, otherwise a one-line
-/// notice and `None` (the caller falls back to the CPU path).
+/// The device flags of every subcommand that computes or draws: `--cpu`, `--gpu`, `--backend`, `--adapter`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct DeviceArgs {
+    /// Use the f64 reference path (and the CPU renderer) instead of the GPU.
+    #[arg(long)]
+    pub cpu: bool,
+    /// Fail instead of falling back to the CPU when no GPU adapter is found.
+    #[arg(long, conflicts_with = "cpu")]
+    pub gpu: bool,
+    #[command(flatten)]
+    pub gpu_opts: GpuOptions,
+}
+
+impl DeviceArgs {
+    /// The GPU: `None` with `--cpu`; with no adapter, an error under `--gpu`, otherwise a one-line notice and
+    /// `None` (the caller falls back to the CPU path).
+    pub fn open(&self) -> anyhow::Result<Option<Gpu>> {
+        open_gpu(self.cpu, self.gpu, &self.gpu_opts)
+    }
+}
+
+/// [`DeviceArgs::open`] from its parts.
 pub fn open_gpu(cpu: bool, require: bool, opts: &GpuOptions) -> anyhow::Result<Option<Gpu>> {
     if cpu {
         return Ok(None);
@@ -83,10 +103,52 @@ pub fn open_gpu(cpu: bool, require: bool, opts: &GpuOptions) -> anyhow::Result<O
     }
 }
 
-/// How the CPU path describes itself in summaries.
-pub fn cpu_device() -> String {
-    format!(
-        "cpu: f64 reference (nalgebra), rayon on {} threads",
-        rayon::current_num_threads()
-    )
+/// An error as the command line shows it: the chain of contexts joined by ": ", with the library's neutral input
+/// errors shown under their flags (`grid 2.5: …` becomes `--grid 2.5: …`).
+pub fn message(e: &anyhow::Error) -> String {
+    e.chain()
+        .map(|cause| {
+            if let Some(ie) = cause.downcast_ref::<crate::util::InputError>() {
+                ie.as_flag()
+            } else if let Some(o) = cause.downcast_ref::<crate::util::OutputExists>() {
+                format!("--out {o} (add --force to replace it)")
+            } else {
+                cause.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(": ")
+}
+
+/// What to do with a command line clap refused: help and version as clap prints them; a flag's value that its
+/// parser refused as one line naming the flag, with exit status 1 (as for every other bad input); anything else
+/// (an unknown flag, a missing value) as clap reports it, with clap's exit status 2.
+pub fn parse_failure(e: clap::Error) -> std::process::ExitCode {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if !matches!(
+        e.kind(),
+        ErrorKind::ValueValidation | ErrorKind::InvalidValue
+    ) {
+        e.exit();
+    }
+    let text = |kind| match e.get(kind) {
+        Some(ContextValue::String(s)) => s.clone(),
+        _ => String::new(),
+    };
+    let arg = text(ContextKind::InvalidArg);
+    let flag = arg.split_whitespace().next().unwrap_or("").to_string();
+    let value = text(ContextKind::InvalidValue);
+    let why = std::error::Error::source(&e).map_or_else(
+        || {
+            e.to_string()
+                .lines()
+                .next()
+                .unwrap_or("")
+                .trim_start_matches("error: ")
+                .to_string()
+        },
+        |s| s.to_string(),
+    );
+    eprintln!("error: {flag} {value}: {why}");
+    std::process::ExitCode::FAILURE
 }

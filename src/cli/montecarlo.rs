@@ -100,7 +100,7 @@ impl MonteCarlo {
         let steps: f64 = rows.len() as f64 * (study.templates[0].steps as f64 + 1.0);
         let device = gpu
             .as_ref()
-            .map_or_else(super::cpu_device, |g| g.describe());
+            .map_or_else(crate::store::cpu_device, |g| g.describe());
         // timing and device go beside the results, which stay a pure function of the study
         let run = serde_json::json!({
             "device": device,

@@ -1,16 +1,12 @@
 //! `forcesweep render`: a sweep's output directory to PNGs (one per measure, branch and point, and the J⁺ | J̄
-//! panel of ψ).
+//! panel of ψ). Flags only; the drawing is [`crate::render::figures::draw_sweep_dir`].
 
 use std::path::PathBuf;
 
-use anyhow::bail;
 use clap::Args;
 
-use crate::gpu::heatmap::HeatmapKernel;
-use crate::gpu::GpuOptions;
-use crate::render::colormap::Colormap;
-use crate::render::figures::{render_dir, SweepDir};
-use crate::render::heatmap::{Renderer, Scale};
+use super::DeviceArgs;
+use crate::render::figures::{draw_sweep_dir, RenderOptions};
 
 #[derive(Debug, Args, Clone)]
 pub struct Render {
@@ -19,6 +15,15 @@ pub struct Render {
     /// Where the PNGs go [default: DIR itself].
     #[arg(long)]
     pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub style: StyleArgs,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+/// How the maps are drawn (`render`, `sweep --png`).
+#[derive(Debug, Args, Clone)]
+pub struct StyleArgs {
     /// Colormap: viridis, magma or cividis.
     #[arg(long, default_value = "viridis")]
     pub cmap: String,
@@ -28,61 +33,22 @@ pub struct Render {
     /// Contour levels as multiples of each map's minimum (the paper's region ψ ≤ 1.2 ψ_min is 1.2; at most 8).
     #[arg(long, default_value = "1.2", allow_hyphen_values = true)]
     pub contours: String,
-    /// Draw with the CPU twin instead of the GPU.
-    #[arg(long)]
-    pub cpu: bool,
-    /// Fail instead of falling back to the CPU when no GPU adapter is found.
-    #[arg(long, conflicts_with = "cpu")]
-    pub gpu: bool,
-    #[command(flatten)]
-    pub gpu_opts: GpuOptions,
+}
+
+impl StyleArgs {
+    pub fn options(&self) -> anyhow::Result<RenderOptions> {
+        Ok(RenderOptions::parse(&self.cmap, self.log, &self.contours)?)
+    }
 }
 
 impl Render {
     pub fn run(self) -> anyhow::Result<()> {
-        let gpu = super::open_gpu(self.cpu, self.gpu, &self.gpu_opts)?;
-        let files = self.draw(gpu.as_ref())?;
-        for f in &files {
+        let opts = self.style.options()?;
+        let gpu = self.device.open()?;
+        let out = self.out.clone().unwrap_or_else(|| self.dir.clone());
+        for f in draw_sweep_dir(&self.dir, &out, gpu.as_ref(), &opts)? {
             println!("{}", f.display());
         }
         Ok(())
-    }
-
-    /// Draws with an already opened GPU (or the CPU twin).
-    pub fn draw(&self, gpu: Option<&crate::gpu::Gpu>) -> anyhow::Result<Vec<PathBuf>> {
-        let Some(cmap) = Colormap::parse(&self.cmap) else {
-            bail!("--cmap {}: expected viridis, magma or cividis", self.cmap);
-        };
-        let scale = if self.log { Scale::Log } else { Scale::Linear };
-        let contours = crate::util::parse_list("--contours", &self.contours, None, "")?;
-        if contours.len() > crate::render::heatmap::MAX_LEVELS {
-            bail!(
-                "--contours {}: at most {} levels",
-                self.contours,
-                crate::render::heatmap::MAX_LEVELS
-            );
-        }
-        let sd = SweepDir::open(&self.dir)?;
-        if sd.shape.len() < 2 {
-            bail!(
-                "{}: a heatmap needs at least two free joints (an arm of 4 or more links)",
-                self.dir.display()
-            );
-        }
-        let out = self.out.clone().unwrap_or_else(|| self.dir.clone());
-        std::fs::create_dir_all(&out)?;
-        let kernel = gpu.map(HeatmapKernel::new).transpose()?;
-        let renderer = match &kernel {
-            Some(k) => Renderer::Gpu(k),
-            None => Renderer::Cpu,
-        };
-        let files = render_dir(&sd, &out, &renderer, cmap, scale, &contours)?;
-        if files.is_empty() {
-            bail!(
-                "{}: no field files to draw (was the sweep run with --fields none?)",
-                self.dir.display()
-            );
-        }
-        Ok(files)
     }
 }

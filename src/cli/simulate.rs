@@ -11,13 +11,13 @@ use serde_json::json;
 
 use crate::cpu::ik::{Axis, Grid};
 use crate::gpu::heatmap::HeatmapKernel;
-use crate::gpu::sweep::SweepKernel;
 use crate::gpu::{Gpu, GpuOptions};
 use crate::render::heatmap::{Field, Renderer};
 use crate::render::simfig::{pair_runs_figure, path_figure, run_figure};
 use crate::sim::{csv, run, InverseName, Sim, SimConfig, SimResult, Trajectory};
-use crate::sweep::{collect_field, AtomicDir, Engine, SweepSpec};
+use crate::sweep::{collect_field, SweepSpec};
 use crate::util::write_atomic;
+use crate::util::AtomicDir;
 
 #[derive(Debug, Args)]
 pub struct Simulate {
@@ -170,13 +170,10 @@ fn s_map(sim: &Sim, gpu: Option<&Gpu>) -> anyhow::Result<Option<Field>> {
         force_dir: Vector2::new(1.0, 0.0),
     };
     let branch = if sim.q0[n - 1] >= 0.0 { 0 } else { 1 };
-    let mut engine = match gpu {
-        Some(g) => Engine::Gpu(Box::new(SweepKernel::new(g, &spec, false)?)),
-        None => Engine::Cpu,
-    };
+    let mut engine = crate::store::sweep_engine(gpu, &spec, false)?;
     let mut values = vec![0f32; spec.cells()];
     for (k, p) in sim.controller.points.iter().enumerate() {
-        let f = collect_field(&spec, &mut engine, branch, k, 4)?;
+        let f = collect_field(&spec, engine.as_mut(), branch, k, 4)?;
         for (v, x) in values.iter_mut().zip(f) {
             *v += p.weight as f32 * x;
         }

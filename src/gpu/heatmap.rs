@@ -1,5 +1,5 @@
 //! Host side of `shaders/heatmap.wgsl`: renders a field through a colormap into an off-screen RGBA8 texture and
-//! reads it back. The colour rule and its CPU twin live in [`crate::render::heatmap`].
+//! reads it back. The colour rule and its CPU twin live in [`crate::colour::heat`].
 //!
 //! Keep [`GpuHeatParams`] in sync with `struct HeatParams` in shaders/heatmap.wgsl (tests/gpu_layout.rs).
 
@@ -8,7 +8,7 @@ use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
 use super::Gpu;
-use crate::render::heatmap::{Field, HeatStyle, Scale, CONTOUR, MASK_DARK, MASK_LIGHT, MAX_LEVELS};
+use crate::colour::heat::{Field, HeatStyle, Scale, CONTOUR, MASK_DARK, MASK_LIGHT, MAX_LEVELS};
 
 pub const SHADER: &str = include_str!("../../shaders/heatmap.wgsl");
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;

@@ -9,7 +9,7 @@ use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
 use super::Gpu;
-use crate::sweep::{Layout, SweepSpec};
+use crate::spec::{ChunkEngine, Layout, SweepSpec};
 
 /// The kernel source, specialised per arm by [`specialise`].
 pub const SHADER: &str = include_str!("../../shaders/sweep.wgsl");
@@ -249,24 +249,31 @@ impl<'g> SweepKernel<'g> {
         })
     }
 
-    /// The field layout of the results.
-    pub fn layout(&self) -> Layout {
-        self.layout
-    }
-
     /// Lowers the chunk size (cells per dispatch and readback), e.g. to test that chunking changes nothing.
     pub fn limit_chunk(&mut self, cells: usize) {
         self.max_chunk = self.max_chunk.min(cells.max(1));
     }
+}
 
-    /// Largest number of cells one [`SweepKernel::compute`] call takes.
-    pub fn max_chunk(&self) -> usize {
+/// Two buffer slots: the next chunk computes while the previous one is reduced on the host.
+impl ChunkEngine for SweepKernel<'_> {
+    /// The field layout of the results.
+    fn layout(&self) -> Layout {
+        self.layout
+    }
+
+    /// Largest number of cells one chunk takes.
+    fn max_chunk(&self) -> usize {
         self.max_chunk
+    }
+
+    fn slots(&self) -> usize {
+        self.slots.len()
     }
 
     /// Starts computing cells `start .. start + cells` of the grid (flat C-order indices) in buffer slot
     /// `slot` (0 or 1); [`SweepKernel::finish`] waits for it and reads it.
-    pub fn submit(&mut self, slot: usize, spec: &SweepSpec, start: u64, cells: usize) {
+    fn submit(&mut self, slot: usize, spec: &SweepSpec, start: u64, cells: usize) {
         assert!(
             cells > 0 && cells <= self.max_chunk,
             "chunk of {cells} cells"
@@ -311,7 +318,7 @@ impl<'g> SweepKernel<'g> {
 
     /// Waits for the chunk in `slot` and hands its results to `f`, field-major: `data[field * cells + c]` in the
     /// order of [`Layout`].
-    pub fn finish(
+    fn finish(
         &mut self,
         slot: usize,
         f: &mut dyn FnMut(&[f32]) -> anyhow::Result<()>,
@@ -331,17 +338,5 @@ impl<'g> SweepKernel<'g> {
         };
         read.unmap();
         result
-    }
-
-    /// Computes one chunk and hands it to `f` (submit and finish in slot 0).
-    pub fn compute(
-        &mut self,
-        spec: &SweepSpec,
-        start: u64,
-        cells: usize,
-        f: &mut dyn FnMut(&[f32]) -> anyhow::Result<()>,
-    ) -> anyhow::Result<()> {
-        self.submit(0, spec, start, cells);
-        self.finish(0, f)
     }
 }

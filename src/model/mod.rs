@@ -39,7 +39,8 @@ impl Link {
 
 /// A validated planar arm. Construct it with [`Model::new`], a preset or [`Model::from_toml_file`]; the fields are
 /// public for reading, and every constructor checks them.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "ModelFields")]
 pub struct Model {
     /// Links, base first.
     pub links: Vec<Link>,
@@ -73,6 +74,22 @@ pub enum ModelError {
         value: f64,
         rule: String,
     },
+}
+
+/// A model as serialized (in `summary.json`), validated again when read back.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModelFields {
+    links: Vec<Link>,
+    payload: f64,
+    gravity: f64,
+}
+
+impl TryFrom<ModelFields> for Model {
+    type Error = ModelError;
+    fn try_from(m: ModelFields) -> Result<Model, ModelError> {
+        Model::new(m.links, m.payload, m.gravity)
+    }
 }
 
 /// The on-disk arm format (see the README). Every link key is required; `gravity` and `payload` are optional.

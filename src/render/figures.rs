@@ -10,12 +10,15 @@ use nalgebra::Vector2;
 use super::canvas::{Canvas, HAlign, VAlign, BLACK};
 use super::colormap::Colormap;
 use super::heatmap::{
-    draw_colorbar, draw_heatmap, fmt_num, Field, HeatStyle, PlotRect, Renderer, Scale,
+    draw_colorbar, draw_heatmap, fmt_num, Field, HeatStyle, PlotRect, Renderer, Scale, MAX_LEVELS,
 };
 use super::plots::{arm_extent, draw_arm, ArmStyle, View};
 use crate::cpu::BodyPoint;
+use crate::gpu::heatmap::HeatmapKernel;
+use crate::gpu::Gpu;
 use crate::model::Model;
-use crate::sweep::MEASURES;
+use crate::sweep::{StatJson, SweepSummary, MEASURES};
+use crate::util::InputError;
 
 /// How a measure is named on a figure.
 pub fn measure_label(m: &str) -> &'static str {
@@ -29,10 +32,10 @@ pub fn measure_label(m: &str) -> &'static str {
     }
 }
 
-/// A sweep's output directory, opened for drawing.
+/// A sweep's output directory, opened for drawing: its typed `summary.json` and its arm.
 pub struct SweepDir {
     pub dir: PathBuf,
-    pub summary: serde_json::Value,
+    pub summary: SweepSummary,
     pub model: Model,
     pub shape: Vec<usize>,
     pub axes: Vec<(f64, f64)>,
@@ -42,62 +45,42 @@ pub struct SweepDir {
 
 impl SweepDir {
     pub fn open(dir: &Path) -> anyhow::Result<SweepDir> {
-        let text = std::fs::read_to_string(dir.join("summary.json"))
-            .with_context(|| format!("{}: not a sweep output (no summary.json)", dir.display()))?;
-        let summary: serde_json::Value = serde_json::from_str(&text)
-            .with_context(|| format!("{}/summary.json", dir.display()))?;
+        let summary = SweepSummary::read(dir)?;
         let model = Model::from_toml_file(&dir.join("arm.toml"))?;
-        let input = &summary["input"];
-        let shape: Vec<usize> =
-            serde_json::from_value(input["shape"].clone()).context("summary.json: input.shape")?;
-        let axes: Vec<(f64, f64)> = input["grid"]["axes"]
-            .as_array()
-            .context("summary.json: input.grid.axes")?
-            .iter()
-            .map(|a| {
-                (
-                    a["lo"].as_f64().unwrap_or(0.0),
-                    a["hi"].as_f64().unwrap_or(0.0),
-                )
-            })
-            .collect();
-        let v2 = |v: &serde_json::Value| -> anyhow::Result<Vector2<f64>> {
-            let a: [f64; 2] =
-                serde_json::from_value(v.clone()).context("summary.json: a 2-vector")?;
-            Ok(Vector2::new(a[0], a[1]))
-        };
+        let input = &summary.input;
+        let axes = input.grid.axes.iter().map(|a| (a.lo, a.hi)).collect();
         Ok(SweepDir {
             dir: dir.to_path_buf(),
-            target: v2(&input["target"])?,
-            force_dir: v2(&input["force_dir"])?,
+            shape: input.shape.clone(),
+            target: Vector2::from(input.target),
+            force_dir: Vector2::from(input.force_dir),
+            axes,
             summary,
             model,
-            shape,
-            axes,
         })
     }
 
-    /// The statistics object of (point, branch, measure) in summary.json.
-    pub fn stat(&self, point: usize, branch: &str, measure: &str) -> &serde_json::Value {
-        &self.summary["results"][point][branch][measure]
+    /// The statistics of (point, branch, measure) in summary.json.
+    pub fn stat(&self, point: usize, branch: &str, measure: &str) -> anyhow::Result<&StatJson> {
+        self.summary
+            .results
+            .get(point)
+            .with_context(|| format!("summary.json: no force point {point}"))?
+            .stat(branch, measure)
     }
 
     /// The force point k.
     pub fn point(&self, k: usize) -> anyhow::Result<BodyPoint> {
-        let r = &self.summary["results"][k];
-        let link = r["link"]
-            .as_u64()
-            .context("summary.json: results[k].link")? as usize;
-        Ok(BodyPoint {
-            link: link - 1,
-            dist: r["dist"]
-                .as_f64()
-                .context("summary.json: results[k].dist")?,
-        })
+        Ok(self
+            .summary
+            .results
+            .get(k)
+            .with_context(|| format!("summary.json: no force point {k}"))?
+            .point())
     }
 
     pub fn points(&self) -> usize {
-        self.summary["results"].as_array().map_or(0, |a| a.len())
+        self.summary.results.len()
     }
 
     /// A 2-D field over (q1, q2): the whole grid for a 4-link arm, else the slice through `at` (a grid
@@ -340,8 +323,8 @@ pub fn map_panel_contours(
     scale: Scale,
     contours: &[f64],
 ) -> anyhow::Result<Option<MapPanel>> {
-    let st = sd.stat(k, branch, measure);
-    let argmin: Vec<usize> = serde_json::from_value(st["argmin"].clone()).unwrap_or_default();
+    let st = sd.stat(k, branch, measure)?;
+    let argmin = st.argmin.clone().unwrap_or_default();
     if argmin.is_empty() {
         return Ok(None);
     }
@@ -352,8 +335,8 @@ pub fn map_panel_contours(
     if let Some((lo, _)) = field.finite_range() {
         style.levels = contours.iter().map(|c| (*c * lo as f64) as f32).collect();
     }
-    let q: Vec<f64> = serde_json::from_value(st["q_at_min"].clone()).unwrap_or_default();
-    let min = st["min"].as_f64().unwrap_or(f64::NAN);
+    let q = st.q_at_min.clone().unwrap_or_default();
+    let min = st.min.unwrap_or(f64::NAN);
     let point = sd.point(k)?;
     let marker = (
         q.first().copied().unwrap_or(0.0),
@@ -408,7 +391,7 @@ pub fn render_dir(
     contours: &[f64],
 ) -> anyhow::Result<Vec<PathBuf>> {
     let mut files = Vec::new();
-    let device = sd.summary["device"].as_str().unwrap_or("?");
+    let device = &sd.summary.device;
     let factors: Vec<String> = contours.iter().map(|c| fmt_num(*c)).collect();
     let note = format!(
         "sweep on {device}; drawn on the {} path; hatch: outside the redundant space; contours: {} × min",
@@ -450,6 +433,67 @@ pub fn render_dir(
                 files.push(path);
             }
         }
+    }
+    Ok(files)
+}
+
+/// How `forcesweep render` and `sweep --png` draw a sweep directory.
+#[derive(Debug, Clone)]
+pub struct RenderOptions {
+    pub cmap: Colormap,
+    pub scale: Scale,
+    /// Contour levels as multiples of each map's minimum (at most [`MAX_LEVELS`]).
+    pub contours: Vec<f64>,
+}
+
+impl RenderOptions {
+    /// Parses the flags' values; errors are neutral and name the key.
+    pub fn parse(cmap: &str, log: bool, contours: &str) -> Result<RenderOptions, InputError> {
+        let cmap = Colormap::parse(cmap)
+            .ok_or_else(|| InputError::new("cmap", cmap, "expected viridis, magma or cividis"))?;
+        let levels = crate::util::numbers("contours", contours, None)?;
+        if levels.len() > MAX_LEVELS {
+            return Err(InputError::new(
+                "contours",
+                contours,
+                format!("at most {MAX_LEVELS} levels"),
+            ));
+        }
+        Ok(RenderOptions {
+            cmap,
+            scale: if log { Scale::Log } else { Scale::Linear },
+            contours: levels,
+        })
+    }
+}
+
+/// Draws every field of the sweep directory `dir` into `out` (see [`render_dir`]), on `gpu` or with the CPU
+/// twin. Returns the files written.
+pub fn draw_sweep_dir(
+    dir: &Path,
+    out: &Path,
+    gpu: Option<&Gpu>,
+    opts: &RenderOptions,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let sd = SweepDir::open(dir)?;
+    if sd.shape.len() < 2 {
+        bail!(
+            "{}: a heatmap needs at least two free joints (an arm of 4 or more links)",
+            dir.display()
+        );
+    }
+    std::fs::create_dir_all(out)?;
+    let kernel = gpu.map(HeatmapKernel::new).transpose()?;
+    let renderer = match &kernel {
+        Some(k) => Renderer::Gpu(k),
+        None => Renderer::Cpu,
+    };
+    let files = render_dir(&sd, out, &renderer, opts.cmap, opts.scale, &opts.contours)?;
+    if files.is_empty() {
+        bail!(
+            "{}: no field files to draw (was the sweep run with --fields none?)",
+            dir.display()
+        );
     }
     Ok(files)
 }

@@ -6,7 +6,8 @@
 #![allow(clippy::too_many_arguments)]
 
 pub mod canvas;
-pub mod colormap;
+/// The colormaps live in the [`crate::colour`] leaf; re-exported here for the drawing code.
+pub use crate::colour::colormap;
 pub mod figures;
 pub mod heatmap;
 pub mod mcfig;

@@ -1,10 +1,69 @@
-//! Small helpers shared by the subcommands: parsing of numeric lists given on the command line, and atomic
-//! file output.
+//! Small helpers shared by every layer: parsing of numeric lists given on the command line, and atomic output
+//! ([`atomic`]). A leaf of the crate.
 
-use std::io::Write;
-use std::path::Path;
+use anyhow::bail;
 
-use anyhow::{bail, Context};
+pub mod atomic;
+pub use atomic::{write_atomic, AtomicDir, OutputExists};
+
+/// A bad value of a named input, neutral about where it came from: the library names the key (`grid`, `at`,
+/// `out`), and the command line shows it as its flag (`--grid`), a config file as its key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key} {value}: {problem}")]
+pub struct InputError {
+    /// The key, as in a config file (`force-dir`); the flag is `--` and the key.
+    pub key: &'static str,
+    /// The value as given.
+    pub value: String,
+    /// What is wrong with it.
+    pub problem: String,
+}
+
+impl InputError {
+    pub fn new(key: &'static str, value: impl ToString, problem: impl ToString) -> InputError {
+        InputError {
+            key,
+            value: value.to_string(),
+            problem: problem.to_string(),
+        }
+    }
+
+    /// The same message with the key shown as a command-line flag.
+    pub fn as_flag(&self) -> String {
+        format!("--{} {}: {}", self.key, self.value, self.problem)
+    }
+}
+
+/// Parses `a,b,…` into finite numbers (`expected` of them, if given), for the key `key`.
+pub fn numbers(
+    key: &'static str,
+    text: &str,
+    expected: Option<usize>,
+) -> Result<Vec<f64>, InputError> {
+    let err = |p: String| InputError::new(key, text, p);
+    let mut out = Vec::new();
+    for (i, part) in text
+        .split(',')
+        .enumerate()
+        .filter(|_| !text.trim().is_empty())
+    {
+        let part = part.trim();
+        let v: f64 = part
+            .parse()
+            .map_err(|_| err(format!("entry {} ({part:?}) is not a number", i + 1)))?;
+        if !v.is_finite() {
+            return Err(err(format!(
+                "entry {} ({part}) is not a finite number",
+                i + 1
+            )));
+        }
+        out.push(v);
+    }
+    match expected {
+        Some(n) if out.len() != n => Err(err(format!("expected {n} values, got {}", out.len()))),
+        _ => Ok(out),
+    }
+}
 
 /// Parses `a,b,c` into finite f64 values. `arg` names the flag in errors (e.g. `--q`); `expected` checks the
 /// count and `what` says what the values are ("joint angles").
@@ -43,28 +102,6 @@ pub fn parse_list(
 pub fn parse_vec2(arg: &str, text: &str, what: &str) -> anyhow::Result<nalgebra::Vector2<f64>> {
     let v = parse_list(arg, text, Some(2), what)?;
     Ok(nalgebra::Vector2::new(v[0], v[1]))
-}
-
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and synced, then renamed
-/// over the target, so a crash leaves either the old file or the whole new one.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
-    tmp.write_all(bytes)
-        .and_then(|_| tmp.as_file().sync_all())
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.persist(path).map_err(|e| {
-        anyhow::anyhow!(
-            "cannot move the finished file to {}: {}",
-            path.display(),
-            e.error
-        )
-    })?;
-    Ok(())
 }
 
 #[cfg(test)]

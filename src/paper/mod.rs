@@ -1,0 +1,273 @@
+//! `forcesweep paper`: the paper's figures 6–13 from nothing — the sweeps behind them ([`crate::store::sweep`]),
+//! the PNGs ([`figures`] for the ones drawn only here, [`crate::render::figures`] for the maps), the closed-loop
+//! runs of Figs. 11–13 ([`runs`]) and an `index.html` ([`index`]) with captions and the numbers (minima, argmins,
+//! configurations).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use crate::gpu::heatmap::HeatmapKernel;
+use crate::gpu::Gpu;
+use crate::render::colormap::Colormap;
+use crate::render::figures::{map_figure, map_panel, pair_figure, MapPanel, SweepDir};
+use crate::render::heatmap::{Renderer, Scale};
+use crate::store::sweep::write_sweep;
+use crate::sweep::config::GridCounts;
+use crate::sweep::{FieldSelection, SweepConfig};
+use crate::util::AtomicDir;
+
+pub mod figures;
+pub mod index;
+pub mod runs;
+
+use index::{stat_numbers, Entry};
+
+/// What `forcesweep paper` computes and where it goes.
+#[derive(Debug, Clone)]
+pub struct PaperOptions {
+    pub out: PathBuf,
+    /// Cells per axis of the (q1, q2) maps.
+    pub grid: usize,
+    /// Force points per link for Fig. 10's spread along the body.
+    pub body: usize,
+    /// Cells per axis of the body sweep.
+    pub body_grid: usize,
+    /// Replace an existing output directory.
+    pub overwrite: bool,
+}
+
+/// The paper's case: tip at [0, 2.2], F₀ along x; maps on the elbow-minus branch (that of the paper's q0).
+const TARGET: [f64; 2] = [0.0, 2.2];
+const BRANCH: &str = "minus";
+
+/// What every figure shares: the maps sweep, the renderer, the footnote.
+struct Ctx<'a> {
+    root: PathBuf,
+    sd: SweepDir,
+    renderer: Renderer<'a>,
+    note: String,
+}
+
+/// A sweep of the paper's case into `dir`: the points `at` (or `body` per link) on a `grid`² grid.
+fn paper_sweep(
+    dir: &Path,
+    at: Vec<String>,
+    body: Option<usize>,
+    grid: usize,
+    fields: FieldSelection,
+    gpu: Option<&Gpu>,
+) -> anyhow::Result<()> {
+    std::fs::create_dir(dir)?;
+    let cfg = SweepConfig {
+        arm: Some("paper".into()),
+        target: Some(TARGET),
+        at,
+        body,
+        grid: Some(GridCounts::One(grid)),
+        force_dir: Some([1.0, 0.0]),
+        fields: Some(fields),
+        out: Some(dir.to_path_buf()),
+        cpu: gpu.is_none(),
+        ..SweepConfig::default()
+    };
+    write_sweep(&cfg.resolve()?, gpu, dir, true)?;
+    Ok(())
+}
+
+/// Writes the figures and `index.html` into `opts.out` (atomically), on `gpu` or the f64 reference and the CPU
+/// renderer.
+pub fn run(opts: &PaperOptions, gpu: Option<&Gpu>) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let device = crate::store::device(gpu);
+    let out = AtomicDir::create(&opts.out, opts.overwrite)?;
+    let root = out.path().to_path_buf();
+    // the sweeps: the maps (A_F at the end of each link) and the spread along the body
+    let maps_dir = root.join("sweep");
+    let ends = (1..=4).map(|l| format!("{l}:1.0")).collect();
+    paper_sweep(&maps_dir, ends, None, opts.grid, FieldSelection::All, gpu)?;
+    let body_dir = root.join("body");
+    let (body, body_grid) = (Some(opts.body), opts.body_grid);
+    paper_sweep(
+        &body_dir,
+        Vec::new(),
+        body,
+        body_grid,
+        FieldSelection::None,
+        gpu,
+    )?;
+
+    let kernel = gpu.map(HeatmapKernel::new).transpose()?;
+    let ctx = Ctx {
+        root: root.clone(),
+        sd: SweepDir::open(&maps_dir)?,
+        renderer: match &kernel {
+            Some(k) => Renderer::Gpu(k),
+            None => Renderer::Cpu,
+        },
+        note: format!(
+            "forcesweep paper: paper arm, tip at [0, 2.2], F_{{0}} along x, branch {BRANCH}, {}² cells; sweep and heatmaps on {device}",
+            opts.grid
+        ),
+    };
+    let mut entries = polar_entries(&ctx)?;
+    entries.extend(fig7_entries(&ctx)?);
+    entries.push(fig9_entry(&ctx)?);
+    entries.extend(fig10_entries(&ctx, &body_dir, opts.body)?);
+    // Figs. 11–13: the closed-loop runs (f64 reference path)
+    entries.extend(runs::simulations(&root, gpu)?);
+
+    let elapsed = t0.elapsed().as_secs_f64();
+    index::write_index(&root, &entries, &device, elapsed, opts.grid)?;
+    let final_dir = out.commit()?;
+    eprintln!(
+        "paper: {} figures in {:.1} s on {device} → {}/index.html",
+        entries.len(),
+        elapsed,
+        final_dir.display()
+    );
+    Ok(())
+}
+
+/// A-F at the end of link 2: point index 1 of the maps sweep.
+const P2: usize = 1;
+
+/// Figs. 6 and 8: polar ψ_F against ψ, cases A and B, for J⁺ and J̄.
+fn polar_entries(ctx: &Ctx) -> anyhow::Result<Vec<Entry>> {
+    use crate::cpu::inverse::Inverse;
+    let mut entries = Vec::new();
+    for (fig, inv, m_f, m_psi, name) in [
+        (6, Inverse::Pinv, "psi_f_pinv", "psi_pinv", "J^{+}"),
+        (8, Inverse::Dyn, "psi_f_dyn", "psi_dyn", "J\\bar"),
+    ] {
+        let q_of = |m: &str| -> anyhow::Result<Vec<f64>> {
+            ctx.sd
+                .stat(P2, BRANCH, m)?
+                .q_at_min
+                .clone()
+                .ok_or_else(|| anyhow::anyhow!("summary.json: {m} has no minimum (𝒜 is empty)"))
+        };
+        let (qa, qb) = (q_of(m_f)?, q_of(m_psi)?);
+        let file = format!(
+            "fig{fig}_polar_{}.png",
+            if fig == 6 { "pinv" } else { "dyn" }
+        );
+        let (canvas, numbers) =
+            figures::polar_figure(&ctx.sd, P2, &inv, name, &qa, &qb, &ctx.note)?;
+        canvas.save(&ctx.root.join(&file))?;
+        let plain = if fig == 6 { "J⁺" } else { "J̄" };
+        entries.push(Entry {
+            file,
+            title: format!("Fig. {fig}: ψ_F over the force direction against ψ, J# = {plain}"),
+            caption: String::from(
+                "Case A (left): the configuration of 𝒜 that minimises ψ_F for F₀ = [1, 0]; case B (right): the one \
+                 that minimises ψ. Blue: ψ_F(F̃₀) as F̃₀ turns through 360°; orange: the circle of radius ψ, which \
+                 bounds it (Lemma 6) and touches it at the worst direction; red: F₀ = [1, 0]. ψ_F is lower in case A \
+                 and ψ is lower in case B, as in the paper (Lemma 7)."
+            ),
+            numbers,
+        });
+    }
+    Ok(entries)
+}
+
+/// The map of `measure` at A_F = end of link 2; the paper's case has a non-empty 𝒜.
+fn panel(ctx: &Ctx, measure: &str) -> anyhow::Result<MapPanel> {
+    map_panel(
+        &ctx.sd,
+        BRANCH,
+        measure,
+        P2,
+        Colormap::Viridis,
+        Scale::Linear,
+    )?
+    .ok_or_else(|| anyhow::anyhow!("{measure}: 𝒜 is empty"))
+}
+
+/// Fig. 7: ψ for J⁺ and J̄, side by side, and each with the arm at its optimum.
+fn fig7_entries(ctx: &Ctx) -> anyhow::Result<Vec<Entry>> {
+    let (a, b) = (panel(ctx, "psi_pinv")?, panel(ctx, "psi_dyn")?);
+    let title = "Fig. 7: ψ over (q_{1}, q_{2}) for J^{+} (left) and J\\bar (right), A_{F} at the end of link 2";
+    let pa = MapPanel {
+        title: "J^{+}".into(),
+        ..a.clone()
+    };
+    let pb = MapPanel {
+        title: "J\\bar".into(),
+        ..b.clone()
+    };
+    pair_figure(title, &pa, &pb, "ψ", &ctx.renderer, &ctx.note)?
+        .save(&ctx.root.join("fig7_psi.png"))?;
+    let mut numbers = stat_numbers(&ctx.sd, P2, BRANCH, "psi_pinv", "ψ, J⁺")?;
+    numbers.extend(stat_numbers(&ctx.sd, P2, BRANCH, "psi_dyn", "ψ, J̄")?);
+    let mut entries = vec![Entry {
+        file: "fig7_psi.png".into(),
+        title: "Fig. 7: ψ for J⁺ and J̄".into(),
+        caption: "ψ over the redundant space (grey hatch: no solution, outside 𝒜) on one colour scale; × marks the \
+                  minimum and the white contour the region ψ ≤ 1.2 ψ_min. ψ is lower with J̄ than with J⁺ almost \
+                  everywhere, as the paper reports, and its minimum lies elsewhere."
+            .into(),
+        numbers,
+    }];
+    // the optima of Fig. 7 drawn with their arms
+    for (m, p) in [("psi_pinv", &a), ("psi_dyn", &b)] {
+        let file = format!("fig7_{m}_optimum.png");
+        map_figure(&ctx.sd.model, p, &ctx.renderer, &ctx.note)?.save(&ctx.root.join(&file))?;
+        entries.push(Entry {
+            file,
+            title: format!(
+                "Fig. 7, {}: the map with the arm at its optimum",
+                if m == "psi_pinv" { "J⁺" } else { "J̄" }
+            ),
+            caption: "The same map with its own colour scale, and the arm at the minimum (red ring: the target; red \
+                      arrow: F₀ at A_F)."
+                .into(),
+            numbers: Vec::new(),
+        });
+    }
+    Ok(entries)
+}
+
+/// Fig. 9: s.
+fn fig9_entry(ctx: &Ctx) -> anyhow::Result<Entry> {
+    let s = MapPanel {
+        title:
+            "Fig. 9: s over (q_{1}, q_{2}), A_{F} at the end of link 2, and the arm at its minimum"
+                .into(),
+        ..panel(ctx, "s")?
+    };
+    map_figure(&ctx.sd.model, &s, &ctx.renderer, &ctx.note)?.save(&ctx.root.join("fig9_s.png"))?;
+    Ok(Entry {
+        file: "fig9_s.png".into(),
+        title: "Fig. 9: the dynamic force sensitivity s".into(),
+        caption: "s = ‖J H⁻¹ J_Fᵀ‖ over 𝒜, with its minimum (×), the region s ≤ 1.2 s_min (white) and the arm there. \
+                  Its low regions follow those of ψ (Fig. 7): a narrow valley runs diagonally through 𝒜, and s is \
+                  largest at the edge of 𝒜, where the upper part of the arm is stretched (singular)."
+            .into(),
+        numbers: stat_numbers(&ctx.sd, P2, BRANCH, "s", "s")?,
+    })
+}
+
+/// Fig. 10: s as A_F moves along the body — the maps at the end of each link, and the spread over 𝒜.
+fn fig10_entries(ctx: &Ctx, body_dir: &Path, per_link: usize) -> anyhow::Result<Vec<Entry>> {
+    let (c, numbers) = figures::body_maps(&ctx.sd, BRANCH, &ctx.renderer, &ctx.note)?;
+    c.save(&ctx.root.join("fig10_maps.png"))?;
+    let mut entries = vec![Entry {
+        file: "fig10_maps.png".into(),
+        title: "Fig. 10: s over 𝒜 with A_F at the end of each link".into(),
+        caption: "One colour scale for the four force points; × marks each minimum.".into(),
+        numbers,
+    }];
+    let body = SweepDir::open(body_dir)?;
+    let (c, numbers, verdict) = figures::body_spread(&body, BRANCH, &ctx.note)?;
+    c.save(&ctx.root.join("fig10_spread.png"))?;
+    entries.push(Entry {
+        file: "fig10_spread.png".into(),
+        title: "Fig. 10: the spread of s over 𝒜 along the body".into(),
+        caption: format!(
+            "Minimum, mean and maximum of s over 𝒜 for {per_link} force points per link, against the distance of A_F from \
+             the base along the arm (grey lines: the joints). {verdict}"
+        ),
+        numbers,
+    });
+    Ok(entries)
+}

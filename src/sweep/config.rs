@@ -1,0 +1,380 @@
+//! The configuration of a sweep, typed once: [`SweepConfig`] holds what the flags of `forcesweep sweep` say and
+//! what its `config.toml` records (read back with `--config`), and [`SweepConfig::resolve`] checks it against the
+//! arm and turns it into a [`SweepJob`]. Errors are neutral [`InputError`]s naming the key (`grid`); the command
+//! line shows them under their flags (`--grid`).
+//!
+//! Numbers are stored as numbers (`grid = 512`, `target = [0.0, 2.2]`); the text forms of the command line
+//! (`grid = "512"`, `target = "0,2.2"`) are read too, so config files written by earlier versions still work.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use nalgebra::Vector2;
+use serde::{Deserialize, Deserializer, Serialize};
+
+use super::FieldSelection;
+use crate::cpu::ik::{Axis, Grid};
+use crate::cpu::BodyPoint;
+use crate::model::Model;
+use crate::spec::SweepSpec;
+use crate::util::{numbers, InputError};
+
+/// Cells per axis: one count for every free joint, or one per free joint.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum GridCounts {
+    One(usize),
+    Each(Vec<usize>),
+}
+
+impl GridCounts {
+    /// Parses `N` or `N1,…,Nk` (whole numbers ≥ 1).
+    pub fn parse(text: &str) -> Result<GridCounts, InputError> {
+        let err = |p: String| InputError::new("grid", text, p);
+        let values = numbers("grid", text, None)?;
+        let counts = values
+            .iter()
+            .map(|&c| {
+                if c >= 1.0 && c.fract() == 0.0 && c <= u32::MAX as f64 {
+                    Ok(c as usize)
+                } else {
+                    Err(err(format!("{c} is not a whole number of cells ≥ 1")))
+                }
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        match counts.len() {
+            0 => Err(err("give a number of cells".into())),
+            1 => Ok(GridCounts::One(counts[0])),
+            _ => Ok(GridCounts::Each(counts)),
+        }
+    }
+
+    /// The counts for `free` free joints.
+    pub fn expand(&self, free: usize) -> Result<Vec<usize>, InputError> {
+        match self {
+            GridCounts::One(c) => Ok(vec![*c; free]),
+            GridCounts::Each(v) if v.len() == free => Ok(v.clone()),
+            GridCounts::Each(v) => Err(InputError::new(
+                "grid",
+                self.text(),
+                format!(
+                    "give one count or {free} (one per free joint), got {}",
+                    v.len()
+                ),
+            )),
+        }
+    }
+
+    pub fn text(&self) -> String {
+        match self {
+            GridCounts::One(c) => c.to_string(),
+            GridCounts::Each(v) => v
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(","),
+        }
+    }
+}
+
+/// Parses `A,B` into two finite numbers, for the key `key`.
+pub fn parse_pair(key: &'static str, text: &str) -> Result<[f64; 2], InputError> {
+    let v = numbers(key, text, Some(2))?;
+    Ok([v[0], v[1]])
+}
+
+/// `--range LO,HI`: finite, LO ≤ HI.
+pub fn parse_range(text: &str) -> Result<[f64; 2], InputError> {
+    let r = parse_pair("range", text)?;
+    if r[0] > r[1] {
+        return Err(InputError::new("range", text, "LO must not exceed HI"));
+    }
+    Ok(r)
+}
+
+/// `--force-dir FX,FY`: finite and non-zero.
+pub fn parse_direction(text: &str) -> Result<[f64; 2], InputError> {
+    let d = parse_pair("force-dir", text)?;
+    if d == [0.0, 0.0] {
+        return Err(InputError::new("force-dir", text, "must be non-zero"));
+    }
+    Ok(d)
+}
+
+/// A value of a config file given either as TOML numbers or as the command line's text.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum NumbersOrText {
+    Number(f64),
+    Numbers(Vec<f64>),
+    Text(String),
+}
+
+fn de_with<'de, D, T>(
+    d: D,
+    parse_text: impl Fn(&str) -> Result<T, InputError>,
+) -> Result<Option<T>, D::Error>
+where
+    D: Deserializer<'de>,
+{
+    let text = match Option::<NumbersOrText>::deserialize(d)? {
+        None => return Ok(None),
+        Some(NumbersOrText::Text(t)) => t,
+        Some(NumbersOrText::Number(x)) => x.to_string(),
+        Some(NumbersOrText::Numbers(v)) => v
+            .iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(","),
+    };
+    parse_text(&text)
+        .map(Some)
+        .map_err(serde::de::Error::custom)
+}
+
+fn de_target<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    de_with(d, |t| parse_pair("target", t))
+}
+fn de_range<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    de_with(d, parse_range)
+}
+fn de_direction<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    de_with(d, parse_direction)
+}
+fn de_grid<'de, D: Deserializer<'de>>(d: D) -> Result<Option<GridCounts>, D::Error> {
+    de_with(d, GridCounts::parse)
+}
+fn de_fields<'de, D: Deserializer<'de>>(d: D) -> Result<Option<FieldSelection>, D::Error> {
+    Option::<String>::deserialize(d)?
+        .map(|t| FieldSelection::parse(&t).map_err(serde::de::Error::custom))
+        .transpose()
+}
+fn se_fields<S: serde::Serializer>(f: &Option<FieldSelection>, s: S) -> Result<S::Ok, S::Error> {
+    match f {
+        Some(f) => s.serialize_str(&f.text()),
+        None => s.serialize_none(),
+    }
+}
+
+/// One point or a list of points (`at = "2:1.0"` or `at = ["2:1.0", "3:0.5"]`).
+fn de_points<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<String>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum OneOrMany {
+        One(String),
+        Many(Vec<String>),
+    }
+    Ok(match OneOrMany::deserialize(d)? {
+        OneOrMany::One(s) => vec![s],
+        OneOrMany::Many(v) => v,
+    })
+}
+
+/// The flags of a sweep and the keys of its `config.toml`, each optional (the defaults are applied by
+/// [`SweepConfig::resolve`]). Key names are the flags' (`force-dir`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct SweepConfig {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arm: Option<String>,
+    #[serde(
+        default,
+        deserialize_with = "de_target",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub target: Option<[f64; 2]>,
+    #[serde(
+        default,
+        deserialize_with = "de_points",
+        skip_serializing_if = "Vec::is_empty"
+    )]
+    pub at: Vec<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub body: Option<usize>,
+    #[serde(
+        default,
+        deserialize_with = "de_grid",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub grid: Option<GridCounts>,
+    #[serde(
+        default,
+        deserialize_with = "de_range",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub range: Option<[f64; 2]>,
+    #[serde(
+        default,
+        deserialize_with = "de_direction",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub force_dir: Option<[f64; 2]>,
+    #[serde(
+        default,
+        deserialize_with = "de_fields",
+        serialize_with = "se_fields",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub fields: Option<FieldSelection>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub out: Option<PathBuf>,
+    #[serde(default)]
+    pub cpu: bool,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub gpu: bool,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub force: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub backend: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adapter: Option<String>,
+}
+
+/// A resolved sweep: the spec plus what is recorded beside its results.
+#[derive(Debug, Clone)]
+pub struct SweepJob {
+    pub spec: SweepSpec,
+    /// The arm as it was named (`paper`, `paper:N` or a file).
+    pub arm_spec: String,
+    pub fields: FieldSelection,
+    /// Where the outputs go.
+    pub out: PathBuf,
+    /// The run in config-file form, written as `config.toml`.
+    pub config: SweepConfig,
+}
+
+impl SweepConfig {
+    /// Reads a config file; errors name the file.
+    pub fn read(path: &Path) -> anyhow::Result<SweepConfig> {
+        let origin = path.display();
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("--config {origin}: cannot read"))?;
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{origin}: {}", e.message().trim()))
+    }
+
+    /// `self` with every value that `over` gives replaced by it (flags on the command line over a file).
+    pub fn overlay(self, over: &SweepConfig) -> SweepConfig {
+        let o = over.clone();
+        SweepConfig {
+            arm: o.arm.or(self.arm),
+            target: o.target.or(self.target),
+            at: if o.at.is_empty() { self.at } else { o.at },
+            body: o.body.or(self.body),
+            grid: o.grid.or(self.grid),
+            range: o.range.or(self.range),
+            force_dir: o.force_dir.or(self.force_dir),
+            fields: o.fields.or(self.fields),
+            out: o.out.or(self.out),
+            cpu: o.cpu || self.cpu,
+            gpu: o.gpu || self.gpu,
+            force: o.force || self.force,
+            backend: o.backend.or(self.backend),
+            adapter: o.adapter.or(self.adapter),
+        }
+    }
+
+    /// The force points: `at` parsed against the arm, then `body` points on every link.
+    fn points(&self, model: &Model) -> anyhow::Result<Vec<BodyPoint>> {
+        let mut points = self
+            .at
+            .iter()
+            .map(|s| BodyPoint::parse(s, model))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        if let Some(k) = self.body {
+            if k == 0 {
+                return Err(InputError::new("body", 0, "give at least one point per link").into());
+            }
+            for (i, l) in model.links.iter().enumerate() {
+                points.extend((1..=k).map(|j| BodyPoint {
+                    link: i,
+                    dist: l.length * j as f64 / k as f64,
+                }));
+            }
+        }
+        if points.is_empty() {
+            return Err(InputError::new("at", "", "LINK:DIST is required (or --body K)").into());
+        }
+        Ok(points)
+    }
+
+    /// Checks the configuration against the arm, applies the defaults and returns the job; its `config` is this
+    /// one resolved (every point listed, the defaults written out), as `config.toml` records it.
+    pub fn resolve(&self) -> anyhow::Result<SweepJob> {
+        let arm_spec = self.arm.clone().unwrap_or_else(|| "paper".into());
+        let model = Model::from_spec(&arm_spec)?;
+        let n = model.n();
+        if n < 3 {
+            return Err(InputError::new(
+                "arm",
+                &arm_spec,
+                format!("the redundant space needs at least 3 links, the arm has {n}"),
+            )
+            .into());
+        }
+        let target = self
+            .target
+            .ok_or_else(|| InputError::new("target", "", "X,Y is required"))?;
+        let counts = self.grid.clone().unwrap_or(GridCounts::One(256));
+        let range = self
+            .range
+            .unwrap_or([-std::f64::consts::PI, std::f64::consts::PI]);
+        let grid = Grid {
+            axes: counts
+                .expand(n - 2)?
+                .into_iter()
+                .map(|count| Axis {
+                    lo: range[0],
+                    hi: range[1],
+                    count,
+                })
+                .collect(),
+        };
+        let points = self.points(&model)?;
+        let force_dir = self.force_dir.unwrap_or([1.0, 0.0]);
+        let fields = self.fields.clone().unwrap_or(if self.body.is_some() {
+            FieldSelection::None
+        } else {
+            FieldSelection::All
+        });
+        let out = self
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("outputs/sweep"));
+        let spec = SweepSpec {
+            model,
+            target: Vector2::from(target),
+            grid,
+            points,
+            force_dir: Vector2::from(force_dir),
+        };
+        spec.validate()?;
+        let config = SweepConfig {
+            arm: Some(arm_spec.clone()),
+            target: Some(target),
+            at: spec
+                .points
+                .iter()
+                .map(|p| format!("{}:{}", p.link + 1, p.dist))
+                .collect(),
+            grid: Some(counts),
+            range: Some(range),
+            force_dir: Some(force_dir),
+            fields: Some(fields.clone()),
+            out: Some(out.clone()),
+            cpu: self.cpu,
+            ..SweepConfig::default()
+        };
+        Ok(SweepJob {
+            spec,
+            arm_spec,
+            fields,
+            out,
+            config,
+        })
+    }
+
+    /// The configuration as `config.toml`.
+    pub fn to_toml(&self) -> anyhow::Result<String> {
+        Ok(toml::to_string(self)?)
+    }
+}

@@ -1,0 +1,186 @@
+//! The sweep driver shared by `forcesweep sweep`, `paper`, `validate` and `bench`: a grid over the redundant
+//! space is cut into chunks, each chunk is computed by a [`ChunkEngine`] (the WGSL kernel of
+//! [`crate::gpu::sweep`], or the f64 reference of [`reference`]) into one field-major f32 block, and the block is
+//! streamed into the exact reductions of [`reduce`] and into [`ChunkSink`]s (the `.npy` writers of [`fields`]).
+//! Memory stays bounded by the chunk size whatever the grid size. The driver never names the GPU: whoever calls
+//! it picks the engine.
+//!
+//! Field layout of a chunk: see [`Layout`]; `data[f·cells + c]`. Outside 𝒜 every field but `valid` is NaN;
+//! where J is singular ψ and ψ_F are +∞. What `summary.json` holds is typed once in [`summary`].
+
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use indicatif::{ProgressBar, ProgressStyle};
+
+pub mod config;
+pub mod fields;
+pub mod reduce;
+pub mod reference;
+pub mod summary;
+
+pub use crate::spec::{ChunkEngine, Layout, SweepSpec, MEASURES};
+pub use config::{SweepConfig, SweepJob};
+pub use fields::{FieldSelection, NpyFields};
+pub use reduce::{Stat, SweepResult};
+pub use reference::cpu_cell;
+pub use summary::{results_json, PointJson, StatJson, SweepSummary};
+
+/// Candidate values kept for `cells_within_1_2_min` before falling back to a counting pass (floats, all
+/// statistics together): 64 Mi floats, 256 MiB.
+pub const CANDIDATE_BUDGET: usize = 64 << 20;
+
+/// Streaming consumer of chunks (the `.npy` writers).
+pub trait ChunkSink {
+    fn chunk(
+        &mut self,
+        spec: &SweepSpec,
+        start: u64,
+        cells: usize,
+        data: &[f32],
+    ) -> anyhow::Result<()>;
+}
+
+fn progress(total: u64, show: bool, msg: &str) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {human_pos}/{human_len} cells ({per_sec}, eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_message(msg.to_string());
+    bar
+}
+
+/// Calls `f` for every chunk of the grid in order. With two or more slots the next chunk is submitted before
+/// the current one is handed to `f`, so that the device computes while the host reduces.
+fn for_each_chunk(
+    spec: &SweepSpec,
+    engine: &mut dyn ChunkEngine,
+    bar: &ProgressBar,
+    mut f: impl FnMut(u64, usize, &[f32]) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let total = spec.cells() as u64;
+    let chunk = engine.max_chunk() as u64;
+    let chunks: Vec<(u64, usize)> = (0..total.div_ceil(chunk))
+        .map(|i| (i * chunk, chunk.min(total - i * chunk) as usize))
+        .collect();
+    let slots = engine.slots().max(1);
+    // keep up to `slots` chunks in flight: chunk i is read only after chunks i + 1 … i + slots − 1 are submitted
+    let mut submitted = 0;
+    for (i, ch) in chunks.iter().enumerate() {
+        while submitted < chunks.len() && submitted < i + slots {
+            let (start, cells) = chunks[submitted];
+            engine.submit(submitted % slots, spec, start, cells);
+            submitted += 1;
+        }
+        engine
+            .finish(i % slots, &mut |data| f(ch.0, ch.1, data))
+            .with_context(|| format!("cells {}..{}", ch.0, ch.0 + ch.1 as u64))?;
+        bar.inc(ch.1 as u64);
+    }
+    Ok(())
+}
+
+/// Runs a sweep: computes every chunk, reduces it, and hands it to `sinks`.
+pub fn run(
+    spec: &SweepSpec,
+    engine: &mut dyn ChunkEngine,
+    sinks: &mut [&mut dyn ChunkSink],
+    show_progress: bool,
+) -> anyhow::Result<SweepResult> {
+    run_with_budget(spec, engine, sinks, show_progress, CANDIDATE_BUDGET)
+}
+
+/// [`run`] with an explicit candidate budget (floats) for `cells_within_1_2_min`; past it, a second pass counts.
+pub fn run_with_budget(
+    spec: &SweepSpec,
+    engine: &mut dyn ChunkEngine,
+    sinks: &mut [&mut dyn ChunkSink],
+    show_progress: bool,
+    budget: usize,
+) -> anyhow::Result<SweepResult> {
+    spec.validate()?;
+    let t0 = Instant::now();
+    let mut stats = reduce::new_stats(spec.points.len());
+    let mut overflow = false;
+    let lay = engine.layout();
+    if !sinks.is_empty() && !lay.aux {
+        bail!("writing fields needs the auxiliary fields (valid masks, solved joints)");
+    }
+    let bar = progress(spec.cells() as u64, show_progress, "sweep");
+    for_each_chunk(spec, engine, &bar, |start, cells, data| {
+        reduce::reduce_chunk(&mut stats, spec, &lay, start, cells, data);
+        overflow = overflow || reduce::candidates(&stats) > budget;
+        if overflow {
+            reduce::drop_candidates(&mut stats);
+        }
+        for sink in sinks.iter_mut() {
+            sink.chunk(spec, start, cells, data)?;
+        }
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    let counts = if overflow {
+        Some(count_pass(spec, engine, &stats, show_progress)?)
+    } else {
+        None
+    };
+    let passes = if overflow { 2 } else { 1 };
+    reduce::finish_within(&mut stats, counts);
+    Ok(SweepResult {
+        stats,
+        points: spec.points.len(),
+        elapsed_s: t0.elapsed().as_secs_f64(),
+        passes,
+    })
+}
+
+/// The second pass: counts the cells ≤ 1.2·min against the final minima.
+fn count_pass(
+    spec: &SweepSpec,
+    engine: &mut dyn ChunkEngine,
+    stats: &[Stat],
+    show_progress: bool,
+) -> anyhow::Result<Vec<u64>> {
+    let lay = engine.layout();
+    let mut counts = vec![0u64; stats.len()];
+    let thresholds = reduce::thresholds(stats);
+    let bar = progress(spec.cells() as u64, show_progress, "count ≤ 1.2·min");
+    for_each_chunk(spec, engine, &bar, |_, cells, data| {
+        reduce::count_chunk(&mut counts, &thresholds, &lay, cells, data);
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    Ok(counts)
+}
+
+/// One field of a sweep (branch `b`, point `p`, measure `m`) collected into memory in C order — for maps drawn
+/// beside other results (e.g. the s map under a simulated path). Needs the engine's layout to hold the field.
+pub fn collect_field(
+    spec: &SweepSpec,
+    engine: &mut dyn ChunkEngine,
+    b: usize,
+    p: usize,
+    m: usize,
+) -> anyhow::Result<Vec<f32>> {
+    spec.validate()?;
+    let lay = engine.layout();
+    let mut out = vec![f32::NAN; spec.cells()];
+    for_each_chunk(
+        spec,
+        engine,
+        &ProgressBar::hidden(),
+        |start, cells, data| {
+            out[start as usize..start as usize + cells]
+                .copy_from_slice(&data[lay.measure(b, p, m) * cells..][..cells]);
+            Ok(())
+        },
+    )?;
+    Ok(out)
+}
