@@ -7,7 +7,8 @@ use forcesweep::cpu::ik::{Axis, Grid};
 use forcesweep::cpu::BodyPoint;
 use forcesweep::gpu::sweep::SweepKernel;
 use forcesweep::model::Model;
-use forcesweep::sweep::{run, run_with_budget, Engine, SweepResult, SweepSpec, MEASURES};
+use forcesweep::sweep::reference::Reference;
+use forcesweep::sweep::{run, run_with_budget, SweepResult, SweepSpec, MEASURES};
 use nalgebra::Vector2;
 
 fn paper_spec(count: usize, points: Vec<BodyPoint>) -> SweepSpec {
@@ -93,13 +94,13 @@ fn chunking_the_counting_pass_and_reruns_change_nothing() {
         160,
         vec![BodyPoint::end_of(&m, 1), BodyPoint { link: 2, dist: 0.3 }],
     );
-    let mut whole = Engine::Gpu(Box::new(SweepKernel::new(&gpu, &spec, false).unwrap()));
+    let mut whole = SweepKernel::new(&gpu, &spec, false).unwrap();
     let a = run(&spec, &mut whole, &mut [], false).unwrap();
     let b = run(&spec, &mut whole, &mut [], false).unwrap();
     same(&a, &b);
     let mut k = SweepKernel::new(&gpu, &spec, true).unwrap();
     k.limit_chunk(777);
-    let mut chunked = Engine::Gpu(Box::new(k));
+    let mut chunked = k;
     let c = run(&spec, &mut chunked, &mut [], false).unwrap();
     same(&a, &c);
     let d = run_with_budget(&spec, &mut whole, &mut [], false, 0).unwrap();
@@ -119,9 +120,9 @@ fn gpu_and_f64_sweeps_find_the_same_minima() {
     let Some(gpu) = common::gpu() else { return };
     let m = Model::paper();
     let spec = paper_spec(96, vec![BodyPoint::end_of(&m, 1)]);
-    let mut g = Engine::Gpu(Box::new(SweepKernel::new(&gpu, &spec, false).unwrap()));
+    let mut g = SweepKernel::new(&gpu, &spec, false).unwrap();
     let rg = run(&spec, &mut g, &mut [], false).unwrap();
-    let rc = run(&spec, &mut Engine::Cpu, &mut [], false).unwrap();
+    let rc = run(&spec, &mut Reference::new(&spec), &mut [], false).unwrap();
     for b in 0..2 {
         for (mi, name) in MEASURES.iter().enumerate() {
             let (x, y) = (rg.stat(0, b, mi), rc.stat(0, b, mi));
