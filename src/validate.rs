@@ -262,98 +262,113 @@ struct Cmp {
 }
 
 fn compare(spec: &SweepSpec, arm: usize, got: &[f32], rep: &mut Report) {
-    let np = spec.points.len();
-    let lay = spec.layout();
-    let total = spec.cells();
     let mut cmps: Vec<Cmp> = Vec::new();
-    for cell in 0..total {
-        let free = spec.grid.q_free(cell);
-        let c = closure_cosine(&spec.model, &free, spec.target);
-        let reference = cpu_cell(spec, cell);
-        for b in 0..2 {
-            let fv = lay.valid(b);
-            let g = |f: usize| got[f * total + cell] as f64;
-            let ref_valid = reference[fv] == 1.0;
-            let gpu_valid = g(fv) == 1.0;
-            if c.abs() > 1.0 - BOUNDARY_MARGIN && c.abs() <= 1.0 + BOUNDARY_MARGIN {
-                rep.excluded_boundary += 1;
-                continue;
+    for cell in 0..spec.cells() {
+        compare_cell(spec, arm, got, cell, rep, &mut cmps);
+    }
+    score(spec, &cmps, rep);
+}
+
+/// The comparisons of one cell, both branches: counted as excluded, outside 𝒜 or compared (then pushed onto
+/// `cmps`, the joints and every measure with its tolerance).
+fn compare_cell(
+    spec: &SweepSpec,
+    arm: usize,
+    got: &[f32],
+    cell: usize,
+    rep: &mut Report,
+    cmps: &mut Vec<Cmp>,
+) {
+    let (np, lay, total) = (spec.points.len(), spec.layout(), spec.cells());
+    let free = spec.grid.q_free(cell);
+    let c = closure_cosine(&spec.model, &free, spec.target);
+    let reference = cpu_cell(spec, cell);
+    for b in 0..2 {
+        let fv = lay.valid(b);
+        let g = |f: usize| got[f * total + cell] as f64;
+        let ref_valid = reference[fv] == 1.0;
+        let gpu_valid = g(fv) == 1.0;
+        if c.abs() > 1.0 - BOUNDARY_MARGIN && c.abs() <= 1.0 + BOUNDARY_MARGIN {
+            rep.excluded_boundary += 1;
+            continue;
+        }
+        if ref_valid != gpu_valid {
+            rep.validity_mismatches += 1;
+            continue;
+        }
+        if !ref_valid {
+            rep.outside += 1;
+            // outside 𝒜 every field but `valid` must be NaN
+            let fields = (0..np).flat_map(|p| (0..MEASURES.len()).map(move |m| (p, m)));
+            if fields
+                .map(|(p, m)| lay.measure(b, p, m))
+                .chain([lay.q(b, 0), lay.q(b, 1)])
+                .any(|f| !g(f).is_nan())
+            {
+                rep.nonfinite += 1;
             }
-            if ref_valid != gpu_valid {
-                rep.validity_mismatches += 1;
-                continue;
-            }
-            if !ref_valid {
-                rep.outside += 1;
-                // outside 𝒜 every field but `valid` must be NaN
-                let fields = (0..np).flat_map(|p| (0..MEASURES.len()).map(move |m| (p, m)));
-                if fields
-                    .map(|(p, m)| lay.measure(b, p, m))
-                    .chain([lay.q(b, 0), lay.q(b, 1)])
-                    .any(|f| !g(f).is_nan())
-                {
-                    rep.nonfinite += 1;
-                }
-                continue;
-            }
-            let mut q = free.clone();
-            q.extend([reference[lay.q(b, 0)], reference[lay.q(b, 1)]]);
-            if condition_ratio(&jacobian(&spec.model, &q)) < SINGULAR_MARGIN {
-                rep.excluded_singular += 1;
-                continue;
-            }
-            rep.compared += 1;
-            let kj = 1.0 / condition_ratio(&jacobian(&spec.model, &q));
-            let eig = inertia(&spec.model, &q).symmetric_eigen().eigenvalues;
-            let kh = eig.max() / eig.min();
-            // condition numbers that bound each measure's f32 error: (J Jᵀ)⁻¹ for J⁺, H⁻¹ for s, both for J̄
-            let kappa = [kj * kj, kj * kj * kh, kj * kj, kj * kj * kh, kh];
-            for j in 0..2 {
-                let (gv, rv) = (g(lay.q(b, j)), reference[lay.q(b, j)]);
-                cmps.push(Cmp {
-                    arm,
-                    branch: b,
-                    point: 0,
-                    cell,
-                    quantity: j,
-                    gpu: gv,
-                    reference: rv,
-                    rel_scale: None,
-                    tol: JOINT_TOLERANCE,
-                });
-            }
-            for p in 0..np {
-                let f = |m: usize| lay.measure(b, p, m);
-                for m in 0..MEASURES.len() {
-                    let (gv, rv) = (g(f(m)), reference[f(m)]);
-                    let rel_scale = match m {
-                        2 => Some(reference[f(0)]),
-                        3 => Some(reference[f(1)]),
-                        _ => Some(rv.abs()),
-                    };
-                    cmps.push(Cmp {
-                        arm,
-                        branch: b,
-                        point: p,
-                        cell,
-                        quantity: 2 + m,
-                        gpu: gv,
-                        reference: rv,
-                        rel_scale,
-                        tol: measure_tolerance(kappa[m]),
-                    });
-                }
+            continue;
+        }
+        let mut q = free.clone();
+        q.extend([reference[lay.q(b, 0)], reference[lay.q(b, 1)]]);
+        if condition_ratio(&jacobian(&spec.model, &q)) < SINGULAR_MARGIN {
+            rep.excluded_singular += 1;
+            continue;
+        }
+        rep.compared += 1;
+        let kj = 1.0 / condition_ratio(&jacobian(&spec.model, &q));
+        let eig = inertia(&spec.model, &q).symmetric_eigen().eigenvalues;
+        let kh = eig.max() / eig.min();
+        // condition numbers that bound each measure's f32 error: (J Jᵀ)⁻¹ for J⁺, H⁻¹ for s, both for J̄
+        let kappa = [kj * kj, kj * kj * kh, kj * kj, kj * kj * kh, kh];
+        let cmp = |point, quantity, gpu, reference, rel_scale, tol| Cmp {
+            arm,
+            branch: b,
+            point,
+            cell,
+            quantity,
+            gpu,
+            reference,
+            rel_scale,
+            tol,
+        };
+        for j in 0..2 {
+            let (gv, rv) = (g(lay.q(b, j)), reference[lay.q(b, j)]);
+            cmps.push(cmp(0, j, gv, rv, None, JOINT_TOLERANCE));
+        }
+        for p in 0..np {
+            let f = |m: usize| lay.measure(b, p, m);
+            for m in 0..MEASURES.len() {
+                let (gv, rv) = (g(f(m)), reference[f(m)]);
+                let rel_scale = match m {
+                    2 => Some(reference[f(0)]),
+                    3 => Some(reference[f(1)]),
+                    _ => Some(rv.abs()),
+                };
+                cmps.push(cmp(
+                    p,
+                    2 + m,
+                    gv,
+                    rv,
+                    rel_scale,
+                    measure_tolerance(kappa[m]),
+                ));
             }
         }
     }
+}
+
+/// Scores the comparisons of one arm into the report: per quantity the largest error, relative where the value
+/// is not small against its field's largest, normwise always, and the worst error-to-tolerance ratio.
+fn score(spec: &SweepSpec, cmps: &[Cmp], rep: &mut Report) {
     // the largest |value| of every compared field (arm, branch, point, measure): the normwise scale
     let key = |c: &Cmp| (c.branch, c.point, c.quantity);
     let mut fmax = std::collections::HashMap::new();
-    for c in &cmps {
+    for c in cmps {
         let e = fmax.entry(key(c)).or_insert(0.0f64);
         *e = e.max(c.reference.abs());
     }
-    for c in &cmps {
+    for c in cmps {
         if !c.gpu.is_finite() {
             rep.nonfinite += 1;
         }

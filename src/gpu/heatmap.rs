@@ -84,8 +84,7 @@ impl<'g> HeatmapKernel<'g> {
 
     /// Renders `f` into a W×H RGBA8 image (rows from the top, no padding).
     pub fn render(&self, f: &Field, st: &HeatStyle, w: u32, h: u32) -> anyhow::Result<Vec<u8>> {
-        let gpu = self.gpu;
-        let dev = &gpu.device;
+        let dev = &self.gpu.device;
         let max_dim = dev.limits().max_texture_dimension_2d;
         if w == 0 || h == 0 || w > max_dim || h > max_dim {
             bail!("a {w}×{h} plot does not fit the device's textures (at most {max_dim} pixels a side)");
@@ -98,65 +97,10 @@ impl<'g> HeatmapKernel<'g> {
                 f.nj
             );
         }
-        let mut p = GpuHeatParams::zeroed();
-        p.ni = f.ni as u32;
-        p.nj = f.nj as u32;
-        p.width = w;
-        p.height = h;
-        p.vmin = st.vmin;
-        p.vmax = st.vmax;
-        p.log_scale = (st.scale == Scale::Log) as u32;
-        p.n_levels = st.levels.len().min(MAX_LEVELS) as u32;
-        for (k, l) in st.levels.iter().take(MAX_LEVELS).enumerate() {
-            p.levels[k / 4][k % 4] = *l;
-        }
-        p.mask_light = pack(MASK_LIGHT);
-        p.mask_dark = pack(MASK_DARK);
-        p.contour = pack(CONTOUR);
-        p.top = pack(st.cmap.table()[255]);
-        let lut: Vec<u32> = st.cmap.table().iter().map(|c| pack(*c)).collect();
-        let params = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("heatmap params"),
-            contents: bytemuck::bytes_of(&p),
-            usage: wgpu::BufferUsages::UNIFORM,
-        });
-        let field = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("heatmap field"),
-            contents: bytemuck::cast_slice(&f.values),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let lut = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("heatmap colormap"),
-            contents: bytemuck::cast_slice(&lut),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let bind = gpu.checked("binding the heatmap buffers", || {
-            dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("heatmap"),
-                layout: &self.pipeline.get_bind_group_layout(0),
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: params.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: field.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: lut.as_entire_binding(),
-                    },
-                ],
-            })
-        })?;
+        let bind = self.bind(f, st, w, h)?;
         let tex = dev.create_texture(&wgpu::TextureDescriptor {
             label: Some("heatmap target"),
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
+            size: extent(w, h),
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
@@ -164,7 +108,6 @@ impl<'g> HeatmapKernel<'g> {
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
             view_formats: &[],
         });
-        let view = tex.create_view(&Default::default());
         let row = (w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
             * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let readback = dev.create_buffer(&wgpu::BufferDescriptor {
@@ -173,9 +116,83 @@ impl<'g> HeatmapKernel<'g> {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("heatmap"),
+        let index = self.draw(&bind, &tex, &readback, row, w, h);
+        let slice = readback.slice(..);
+        self.gpu.map_read(&slice, index, "heatmap")?;
+        let mut out = Vec::with_capacity((w * h * 4) as usize);
+        {
+            let data = slice.get_mapped_range().context("reading the heatmap")?;
+            for y in 0..h as usize {
+                let start = y * row as usize;
+                out.extend_from_slice(&data[start..start + (w * 4) as usize]);
+            }
+        }
+        readback.unmap();
+        Ok(out)
+    }
+
+    /// The parameters, field and colormap of one plot, uploaded and bound.
+    fn bind(&self, f: &Field, st: &HeatStyle, w: u32, h: u32) -> anyhow::Result<wgpu::BindGroup> {
+        let dev = &self.gpu.device;
+        let p = params(f, st, w, h);
+        let lut: Vec<u32> = st.cmap.table().iter().map(|c| pack(*c)).collect();
+        let buffers = [
+            (
+                "heatmap params",
+                bytemuck::bytes_of(&p),
+                wgpu::BufferUsages::UNIFORM,
+            ),
+            (
+                "heatmap field",
+                bytemuck::cast_slice(&f.values),
+                wgpu::BufferUsages::STORAGE,
+            ),
+            (
+                "heatmap colormap",
+                bytemuck::cast_slice(&lut),
+                wgpu::BufferUsages::STORAGE,
+            ),
+        ]
+        .map(|(label, contents, usage)| {
+            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage,
+            })
         });
+        self.gpu.checked("binding the heatmap buffers", || {
+            dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("heatmap"),
+                layout: &self.pipeline.get_bind_group_layout(0),
+                entries: &buffers
+                    .iter()
+                    .enumerate()
+                    .map(|(i, b)| wgpu::BindGroupEntry {
+                        binding: i as u32,
+                        resource: b.as_entire_binding(),
+                    })
+                    .collect::<Vec<_>>(),
+            })
+        })
+    }
+
+    /// Draws the plot into `tex` and copies it to `readback` (rows of `row` bytes); returns the submission.
+    fn draw(
+        &self,
+        bind: &wgpu::BindGroup,
+        tex: &wgpu::Texture,
+        readback: &wgpu::Buffer,
+        row: u32,
+        w: u32,
+        h: u32,
+    ) -> wgpu::SubmissionIndex {
+        let view = tex.create_view(&Default::default());
+        let mut enc = self
+            .gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("heatmap"),
+            });
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("heatmap"),
@@ -194,42 +211,55 @@ impl<'g> HeatmapKernel<'g> {
                 multiview_mask: None,
             });
             pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &bind, &[]);
+            pass.set_bind_group(0, bind, &[]);
             pass.draw(0..3, 0..1);
         }
         enc.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
-                texture: &tex,
+                texture: tex,
                 mip_level: 0,
                 origin: wgpu::Origin3d::ZERO,
                 aspect: wgpu::TextureAspect::All,
             },
             wgpu::TexelCopyBufferInfo {
-                buffer: &readback,
+                buffer: readback,
                 layout: wgpu::TexelCopyBufferLayout {
                     offset: 0,
                     bytes_per_row: Some(row),
                     rows_per_image: Some(h),
                 },
             },
-            wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
+            extent(w, h),
         );
-        let index = gpu.queue.submit([enc.finish()]);
-        let slice = readback.slice(..);
-        gpu.map_read(&slice, index, "heatmap")?;
-        let mut out = Vec::with_capacity((w * h * 4) as usize);
-        {
-            let data = slice.get_mapped_range().context("reading the heatmap")?;
-            for y in 0..h as usize {
-                let start = y * row as usize;
-                out.extend_from_slice(&data[start..start + (w * 4) as usize]);
-            }
-        }
-        readback.unmap();
-        Ok(out)
+        self.gpu.queue.submit([enc.finish()])
     }
+}
+
+fn extent(w: u32, h: u32) -> wgpu::Extent3d {
+    wgpu::Extent3d {
+        width: w,
+        height: h,
+        depth_or_array_layers: 1,
+    }
+}
+
+/// The parameter block of one plot (keep in sync with `struct HeatParams`).
+fn params(f: &Field, st: &HeatStyle, w: u32, h: u32) -> GpuHeatParams {
+    let mut p = GpuHeatParams::zeroed();
+    p.ni = f.ni as u32;
+    p.nj = f.nj as u32;
+    p.width = w;
+    p.height = h;
+    p.vmin = st.vmin;
+    p.vmax = st.vmax;
+    p.log_scale = (st.scale == Scale::Log) as u32;
+    p.n_levels = st.levels.len().min(MAX_LEVELS) as u32;
+    for (k, l) in st.levels.iter().take(MAX_LEVELS).enumerate() {
+        p.levels[k / 4][k % 4] = *l;
+    }
+    p.mask_light = pack(MASK_LIGHT);
+    p.mask_dark = pack(MASK_DARK);
+    p.contour = pack(CONTOUR);
+    p.top = pack(st.cmap.table()[255]);
+    p
 }

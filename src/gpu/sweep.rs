@@ -102,6 +102,116 @@ struct Slot {
     pending: Option<(wgpu::SubmissionIndex, usize)>,
 }
 
+/// The largest chunk (cells, a multiple of the workgroup size) whose results fit one buffer of `gpu`.
+fn chunk_capacity(gpu: &Gpu, layout: &Layout, points: usize) -> anyhow::Result<usize> {
+    let bytes_per_cell = 4 * layout.fields() as u64;
+    let limits = gpu.device.limits();
+    let cap = limits
+        .max_storage_buffer_binding_size
+        .min(limits.max_buffer_size)
+        .min(MAX_CHUNK_BYTES);
+    let max_chunk =
+        ((cap / bytes_per_cell).min(1 << 22) as usize) / WORKGROUP as usize * WORKGROUP as usize;
+    if max_chunk == 0 {
+        bail!(
+            "{points} force points need {bytes_per_cell} bytes per cell, more than one GPU buffer holds ({cap} bytes)"
+        );
+    }
+    Ok(max_chunk)
+}
+
+/// The parameter block of `spec` (the chunk's start and size are set per submission).
+fn params(spec: &SweepSpec, aux: bool) -> GpuSweepParams {
+    let mut params = GpuSweepParams::zeroed();
+    params.n_points = spec.points.len() as u32;
+    params.payload = spec.model.payload as f32;
+    params.nan_bits = f32::NAN.to_bits();
+    params.inf_bits = f32::INFINITY.to_bits();
+    params.write_aux = aux as u32;
+    params.tip_target = [spec.target.x as f32, spec.target.y as f32];
+    let d = spec.force_dir.normalize();
+    params.force_dir = [d.x as f32, d.y as f32];
+    for (k, a) in spec.grid.axes.iter().enumerate() {
+        params.axes[k] = GpuAxis {
+            lo: a.lo as f32,
+            step: a.step() as f32,
+            hi: a.hi as f32,
+            count: a.count as u32,
+            ..GpuAxis::zeroed()
+        };
+    }
+    for (k, l) in spec.model.links.iter().enumerate() {
+        params.links[k] = GpuLink {
+            length: l.length as f32,
+            mass: l.mass as f32,
+            com: l.com as f32,
+            inertia: l.inertia as f32,
+        };
+    }
+    params
+}
+
+impl Slot {
+    /// The buffers of one chunk in flight: parameters, results (read in place on unified memory, else through a
+    /// staging copy) and their bind group.
+    fn new(
+        gpu: &Gpu,
+        pipeline: &wgpu::ComputePipeline,
+        params: &GpuSweepParams,
+        points_buf: &wgpu::Buffer,
+        out_size: u64,
+    ) -> anyhow::Result<Slot> {
+        let dev = &gpu.device;
+        let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("sweep params"),
+            contents: bytemuck::bytes_of(params),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let out_usage = if gpu.unified_memory {
+            // read the results where the kernel wrote them: no copy on CPU and integrated adapters
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::MAP_READ
+        } else {
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC
+        };
+        let out_buf = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sweep out"),
+            size: out_size,
+            usage: out_usage,
+            mapped_at_creation: false,
+        });
+        let staging = (!gpu.unified_memory).then(|| {
+            dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("sweep staging"),
+                size: out_size,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        });
+        let entries = [&params_buf, points_buf, &out_buf].map(|b| b.as_entire_binding());
+        let bind_group = gpu.checked("binding the sweep buffers", || {
+            dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("sweep"),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries
+                    .into_iter()
+                    .enumerate()
+                    .map(|(i, resource)| wgpu::BindGroupEntry {
+                        binding: i as u32,
+                        resource,
+                    })
+                    .collect::<Vec<_>>(),
+            })
+        })?;
+        Ok(Slot {
+            params_buf,
+            out_buf,
+            staging,
+            bind_group,
+            pending: None,
+        })
+    }
+}
+
 impl<'g> SweepKernel<'g> {
     /// Compiles the kernel for `spec`'s arm and sizes its buffers; `aux` adds the valid masks and solved joints
     /// to the output (needed for field files and validation, not for summaries).
@@ -120,53 +230,14 @@ impl<'g> SweepKernel<'g> {
             points: spec.points.len(),
             aux,
         };
-        let bytes_per_cell = 4 * layout.fields() as u64;
-        let limits = gpu.device.limits();
-        let cap = limits
-            .max_storage_buffer_binding_size
-            .min(limits.max_buffer_size)
-            .min(MAX_CHUNK_BYTES);
-        let max_chunk = ((cap / bytes_per_cell).min(1 << 22) as usize) / WORKGROUP as usize
-            * WORKGROUP as usize;
-        if max_chunk == 0 {
-            bail!(
-                "{} force points need {bytes_per_cell} bytes per cell, more than one GPU buffer holds ({cap} bytes)",
-                spec.points.len()
-            );
-        }
+        let max_chunk = chunk_capacity(gpu, &layout, spec.points.len())?;
         let source = specialise(n);
         spec.validate()?;
         // SAFETY: every index in the kernel is in bounds by construction: loops run to the compile-time N or to
         // `n_points` (the length of the points buffer), point links are < N (checked by `SweepSpec::validate`
         // above), and `out` is indexed below fields × chunk_cells, its size.
         let pipeline = unsafe { gpu.trusted_compute_pipeline("sweep", source)? };
-
-        let mut params = GpuSweepParams::zeroed();
-        params.n_points = spec.points.len() as u32;
-        params.payload = spec.model.payload as f32;
-        params.nan_bits = f32::NAN.to_bits();
-        params.inf_bits = f32::INFINITY.to_bits();
-        params.write_aux = aux as u32;
-        params.tip_target = [spec.target.x as f32, spec.target.y as f32];
-        let d = spec.force_dir.normalize();
-        params.force_dir = [d.x as f32, d.y as f32];
-        for (k, a) in spec.grid.axes.iter().enumerate() {
-            params.axes[k] = GpuAxis {
-                lo: a.lo as f32,
-                step: a.step() as f32,
-                hi: a.hi as f32,
-                count: a.count as u32,
-                ..GpuAxis::zeroed()
-            };
-        }
-        for (k, l) in spec.model.links.iter().enumerate() {
-            params.links[k] = GpuLink {
-                length: l.length as f32,
-                mass: l.mass as f32,
-                com: l.com as f32,
-                inertia: l.inertia as f32,
-            };
-        }
+        let params = params(spec, aux);
         let points: Vec<GpuPoint> = spec
             .points
             .iter()
@@ -177,68 +248,16 @@ impl<'g> SweepKernel<'g> {
                 _pad1: 0,
             })
             .collect();
-        let dev = &gpu.device;
-        let points_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("sweep points"),
-            contents: bytemuck::cast_slice(&points),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let out_size = max_chunk as u64 * bytes_per_cell;
-        let make_slot = || -> anyhow::Result<Slot> {
-            let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("sweep params"),
-                contents: bytemuck::bytes_of(&params),
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        let points_buf = gpu
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("sweep points"),
+                contents: bytemuck::cast_slice(&points),
+                usage: wgpu::BufferUsages::STORAGE,
             });
-            let out_usage = if gpu.unified_memory {
-                // read the results where the kernel wrote them: no copy on CPU and integrated adapters
-                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::MAP_READ
-            } else {
-                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC
-            };
-            let out_buf = dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("sweep out"),
-                size: out_size,
-                usage: out_usage,
-                mapped_at_creation: false,
-            });
-            let staging = (!gpu.unified_memory).then(|| {
-                dev.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("sweep staging"),
-                    size: out_size,
-                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            });
-            let bind_group = gpu.checked("binding the sweep buffers", || {
-                dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("sweep"),
-                    layout: &pipeline.get_bind_group_layout(0),
-                    entries: &[
-                        wgpu::BindGroupEntry {
-                            binding: 0,
-                            resource: params_buf.as_entire_binding(),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 1,
-                            resource: points_buf.as_entire_binding(),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 2,
-                            resource: out_buf.as_entire_binding(),
-                        },
-                    ],
-                })
-            })?;
-            Ok(Slot {
-                params_buf,
-                out_buf,
-                staging,
-                bind_group,
-                pending: None,
-            })
-        };
-        let slots = [make_slot()?, make_slot()?];
+        let out_size = max_chunk as u64 * 4 * layout.fields() as u64;
+        let slot = || Slot::new(gpu, &pipeline, &params, &points_buf, out_size);
+        let slots = [slot()?, slot()?];
         Ok(SweepKernel {
             gpu,
             pipeline,

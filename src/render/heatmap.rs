@@ -231,26 +231,7 @@ pub fn draw_colorbar(
     renderer: &Renderer,
     label: &str,
 ) -> anyhow::Result<()> {
-    let n = 256;
-    let values: Vec<f32> = (0..n)
-        .map(|k| {
-            let t = (k as f64 + 0.5) / n as f64;
-            let v = match st.scale {
-                Scale::Linear => st.vmin as f64 + t * (st.vmax as f64 - st.vmin as f64),
-                Scale::Log => ((st.vmin as f64).ln()
-                    + t * ((st.vmax as f64).ln() - (st.vmin as f64).ln()))
-                .exp(),
-            };
-            v as f32
-        })
-        .collect();
-    let bar = Field {
-        values,
-        ni: 1,
-        nj: n,
-        x: (0.0, 1.0),
-        y: (0.0, 1.0),
-    };
+    let bar = colorbar_field(st);
     let plain = HeatStyle {
         levels: Vec::new(),
         ..st.clone()
@@ -268,17 +249,7 @@ pub fn draw_colorbar(
         BLACK,
         true,
     );
-    let ticks: Vec<f64> = match st.scale {
-        Scale::Linear => nice_ticks(st.vmin as f64, st.vmax as f64, 6),
-        Scale::Log => {
-            let (a, b) = (
-                (st.vmin as f64).log10().ceil() as i32,
-                (st.vmax as f64).log10().floor() as i32,
-            );
-            (a..=b).map(|e| 10f64.powi(e)).collect()
-        }
-    };
-    for v in ticks {
+    for v in colorbar_ticks(st) {
         let t = st.normalize(v as f32) as f64;
         if !(0.0..=1.0).contains(&t) {
             continue;
@@ -305,4 +276,42 @@ pub fn draw_colorbar(
         VAlign::Baseline,
     );
     Ok(())
+}
+
+/// The colorbar's values: 256 samples from vmin to vmax on the style's scale, as a 1×256 field.
+fn colorbar_field(st: &HeatStyle) -> Field {
+    let n = 256;
+    let values: Vec<f32> = (0..n)
+        .map(|k| {
+            let t = (k as f64 + 0.5) / n as f64;
+            let v = match st.scale {
+                Scale::Linear => st.vmin as f64 + t * (st.vmax as f64 - st.vmin as f64),
+                Scale::Log => ((st.vmin as f64).ln()
+                    + t * ((st.vmax as f64).ln() - (st.vmin as f64).ln()))
+                .exp(),
+            };
+            v as f32
+        })
+        .collect();
+    Field {
+        values,
+        ni: 1,
+        nj: n,
+        x: (0.0, 1.0),
+        y: (0.0, 1.0),
+    }
+}
+
+/// The colorbar's tick values: nice numbers on a linear scale, powers of ten on a log scale.
+fn colorbar_ticks(st: &HeatStyle) -> Vec<f64> {
+    match st.scale {
+        Scale::Linear => nice_ticks(st.vmin as f64, st.vmax as f64, 6),
+        Scale::Log => {
+            let (a, b) = (
+                (st.vmin as f64).log10().ceil() as i32,
+                (st.vmax as f64).log10().floor() as i32,
+            );
+            (a..=b).map(|e| 10f64.powi(e)).collect()
+        }
+    }
 }
