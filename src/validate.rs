@@ -316,44 +316,61 @@ fn compare_cell(
             continue;
         }
         rep.compared += 1;
-        let kj = 1.0 / condition_ratio(&jacobian(&spec.model, &q));
-        let eig = inertia(&spec.model, &q).symmetric_eigen().eigenvalues;
-        let kh = eig.max() / eig.min();
-        // condition numbers that bound each measure's f32 error: (J Jᵀ)⁻¹ for J⁺, H⁻¹ for s, both for J̄
-        let kappa = [kj * kj, kj * kj * kh, kj * kj, kj * kj * kh, kh];
-        let cmp = |point, quantity, gpu, reference, rel_scale, tol| Cmp {
-            arm,
-            branch: b,
-            point,
-            cell,
-            quantity,
-            gpu,
-            reference,
-            rel_scale,
-            tol,
-        };
-        for j in 0..2 {
-            let (gv, rv) = (g(lay.q(b, j)), reference[lay.q(b, j)]);
-            cmps.push(cmp(0, j, gv, rv, None, JOINT_TOLERANCE));
-        }
-        for p in 0..np {
-            let f = |m: usize| lay.measure(b, p, m);
-            for m in 0..MEASURES.len() {
-                let (gv, rv) = (g(f(m)), reference[f(m)]);
-                let rel_scale = match m {
-                    2 => Some(reference[f(0)]),
-                    3 => Some(reference[f(1)]),
-                    _ => Some(rv.abs()),
-                };
-                cmps.push(cmp(
-                    p,
-                    2 + m,
-                    gv,
-                    rv,
-                    rel_scale,
-                    measure_tolerance(kappa[m]),
-                ));
-            }
+        push_comparisons(spec, arm, cell, b, &q, &reference, &g, cmps);
+    }
+}
+
+/// The joints and every measure of branch `b` at a compared cell (full configuration `q`), with tolerances from
+/// the condition numbers that bound each measure's f32 error.
+#[allow(clippy::too_many_arguments)]
+fn push_comparisons(
+    spec: &SweepSpec,
+    arm: usize,
+    cell: usize,
+    b: usize,
+    q: &[f64],
+    reference: &[f64],
+    g: &dyn Fn(usize) -> f64,
+    cmps: &mut Vec<Cmp>,
+) {
+    let lay = spec.layout();
+    let kj = 1.0 / condition_ratio(&jacobian(&spec.model, q));
+    let eig = inertia(&spec.model, q).symmetric_eigen().eigenvalues;
+    let kh = eig.max() / eig.min();
+    // (J Jᵀ)⁻¹ for J⁺, H⁻¹ for s, both for J̄
+    let kappa = [kj * kj, kj * kj * kh, kj * kj, kj * kj * kh, kh];
+    let cmp = |point, quantity, gpu, reference, rel_scale, tol| Cmp {
+        arm,
+        branch: b,
+        point,
+        cell,
+        quantity,
+        gpu,
+        reference,
+        rel_scale,
+        tol,
+    };
+    for j in 0..2 {
+        let (gv, rv) = (g(lay.q(b, j)), reference[lay.q(b, j)]);
+        cmps.push(cmp(0, j, gv, rv, None, JOINT_TOLERANCE));
+    }
+    for p in 0..spec.points.len() {
+        let f = |m: usize| lay.measure(b, p, m);
+        for m in 0..MEASURES.len() {
+            let (gv, rv) = (g(f(m)), reference[f(m)]);
+            let rel_scale = match m {
+                2 => Some(reference[f(0)]),
+                3 => Some(reference[f(1)]),
+                _ => Some(rv.abs()),
+            };
+            cmps.push(cmp(
+                p,
+                2 + m,
+                gv,
+                rv,
+                rel_scale,
+                measure_tolerance(kappa[m]),
+            ));
         }
     }
 }

@@ -1,7 +1,9 @@
 //! Writing output directories: the layer above the drivers (`sweep`, `sim`, `montecarlo`) and the pictures
 //! (`render`) that puts their results into files — the engine a run uses (GPU kernel or f64 reference), the
-//! device recorded beside every output, and a sweep's directory ([`sweep`]).
+//! device recorded beside every output, a sweep's directory ([`sweep`]) and the text form of an evaluation
+//! ([`eval`]).
 
+pub mod eval;
 pub mod sweep;
 
 use crate::gpu::sweep::SweepKernel;

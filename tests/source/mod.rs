@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 /// One source file: its module path (`sweep::reduce`; `""` for the crate root) and its code.
+#[allow(dead_code)] // each test binary reads the fields it needs
 pub struct Source {
     pub path: PathBuf,
     pub module: String,
@@ -128,10 +129,8 @@ pub fn blank_comments_and_strings(text: &str) -> String {
             i += 1;
         } else if c == '\'' && is_char_literal(&b, i) {
             let end = (i + 1..b.len())
-                .find(|&j| {
-                    b[j] == '\'' && b[j - 1] != '\\'
-                        || (b[j] == '\'' && j >= 2 && b[j - 1] == '\\' && b[j - 2] == '\\')
-                })
+                // the closing quote: not escaped, or after an escaped backslash ('\\')
+                .find(|&j| b[j] == '\'' && (b[j - 1] != '\\' || (j >= 2 && b[j - 2] == '\\')))
                 .unwrap();
             for _ in i..=end {
                 out.push(' ');
@@ -151,9 +150,8 @@ fn ident_before(b: &[char], i: usize) -> bool {
 
 /// `'x'`, `'\n'`, `'\u{..}'` — not a lifetime `'a`.
 fn is_char_literal(b: &[char], i: usize) -> bool {
-    match (b.get(i + 1), b.get(i + 2)) {
-        (Some('\\'), _) => true,
-        (Some(_), Some('\'')) => true,
-        _ => false,
-    }
+    matches!(
+        (b.get(i + 1), b.get(i + 2)),
+        (Some('\\'), _) | (Some(_), Some('\''))
+    )
 }
