@@ -14,6 +14,7 @@ use anyhow::{bail, Context};
 use indicatif::{ProgressBar, ProgressStyle};
 
 pub mod config;
+pub mod exact;
 pub mod fields;
 pub mod reduce;
 pub mod reference;

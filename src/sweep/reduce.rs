@@ -1,9 +1,12 @@
 //! Exact, deterministic reductions of a sweep's fields: per (point, branch, measure) the minimum and its argmin
 //! (ties go to the smaller flat index), the maximum over finite values, counts of valid and non-finite cells, a
-//! mean summed in f64 in cell order, and `cells_within_1_2_min` — counted from the candidate values within 1.2× of
+//! mean from the exact sum of the values ([`ExactSum`]: the same bits however the cells were chunked or sharded),
+//! and `cells_within_1_2_min` — counted from the candidate values within 1.2× of
 //! the running minimum, or, past a memory budget, in a second counting pass over the grid.
 
 use rayon::prelude::*;
+
+use super::exact::ExactSum;
 
 use crate::cpu::ik::{solve_last_two, Branch};
 use crate::spec::{Layout, SweepSpec, MEASURES};
@@ -17,7 +20,7 @@ pub struct Stat {
     pub max: f32,
     pub valid: u64,
     pub nonfinite: u64,
-    sum: f64,
+    sum: ExactSum,
     cands: Vec<f32>,
     within: Option<u64>,
 }
@@ -31,7 +34,7 @@ impl Stat {
             max: f32::NEG_INFINITY,
             valid: 0,
             nonfinite: 0,
-            sum: 0.0,
+            sum: ExactSum::default(),
             cands: Vec::new(),
             within: None,
         }
@@ -47,7 +50,7 @@ impl Stat {
         if finite == 0 {
             f64::NAN
         } else {
-            self.sum / finite as f64
+            self.sum.value() / finite as f64
         }
     }
 
@@ -87,7 +90,8 @@ fn reduce_field(
     branch: Branch,
 ) {
     let vals = &data[field * cells..][..cells];
-    let (mut valid, mut nonfinite, mut sum, mut max) = (0u64, 0u64, 0f64, st.max);
+    let (mut valid, mut nonfinite, mut max) = (0u64, 0u64, st.max);
+    let sum = &mut st.sum;
     let mut local_min = (f32::INFINITY, usize::MAX);
     let mut block_min = Vec::with_capacity(cells.div_ceil(BLOCK));
     for (bi, block) in vals.chunks(BLOCK).enumerate() {
@@ -101,7 +105,7 @@ fn reduce_field(
                 nonfinite += 1;
                 continue;
             }
-            sum += v as f64;
+            sum.add(v);
             max = max.max(v);
             if v < bmin {
                 bmin = v;
@@ -114,7 +118,6 @@ fn reduce_field(
     }
     st.valid += valid;
     st.nonfinite += nonfinite;
-    st.sum += sum;
     st.max = max;
     let old_min = st.min;
     if local_min.0 < st.min {
