@@ -376,12 +376,15 @@ impl Study {
             duration: cfg.duration,
             inverse: inv,
             weights: None,
-            kp: cfg.kp.clone(),
-            kv: cfg.kv.clone(),
-            kn: cfg.kn.clone(),
-            k: None,
-            compensate_friction: cfg.compensate_friction,
-            phi_dot: cfg.phi_dot,
+            controller: crate::cpu::control::ControllerConfig {
+                kp: cfg.kp.clone(),
+                kv: cfg.kv.clone(),
+                kn: cfg.kn.clone(),
+                k: None,
+                compensate_friction: cfg.compensate_friction,
+                phi_dot: cfg.phi_dot,
+                ..Default::default()
+            },
             initial: Initial {
                 q: Some(q0.to_vec()),
                 ..Initial::default()
@@ -494,7 +497,8 @@ impl Study {
             Some(d),
             optimised,
         ))?;
-        (sim.controller.grad_step, sim.controller.hess_step) = self.cd_steps;
+        sim.controller.gradient = crate::cpu::control::Gradient::from_step(self.cd_steps.0);
+        sim.controller.hess_step = self.cd_steps.1;
         Ok(sim)
     }
 }
@@ -843,7 +847,9 @@ pub fn run_batch(
                     if st.diverged != 0 {
                         r.diverged = true;
                         r.diverged_t = st.div_step as f64 * dt;
-                        r.reason = reason(st.diverged).into();
+                        r.reason = reason(st.diverged)
+                            .map(|d| d.to_string())
+                            .unwrap_or_default();
                     }
                     if let Some(slot) = slot {
                         let w = 3 + n;

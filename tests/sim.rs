@@ -2,7 +2,7 @@
 //! two scenarios, divergence and bad configs.
 
 use forcesweep::cpu::control::{
-    objective, objective_gradient, objective_gradient_analytic, WeightedPoint,
+    objective, objective_gradient, objective_gradient_analytic, ControllerConfig, WeightedPoint,
 };
 use forcesweep::cpu::dynamics::{external_torque, forward_dynamics, inertia};
 use forcesweep::cpu::kinematics::{jacobian, jdot_qdot, point_jacobian, BodyPoint};
@@ -10,11 +10,15 @@ use forcesweep::sim::{run, GainStep, InverseName, Sim, SimConfig, TrajectorySpec
 use nalgebra::{DVector, Vector2};
 
 fn disturbed_line(inverse: InverseName) -> SimConfig {
+    let base = SimConfig::paper_line(0.0);
     SimConfig {
         duration: 1.2,
         inverse,
         weights: Some(vec![1.0, 2.0, 0.5, 3.0]),
-        compensate_friction: true,
+        controller: ControllerConfig {
+            compensate_friction: true,
+            ..base.controller.clone()
+        },
         forces: vec![forcesweep::sim::ForceSpec {
             at: "3:0.4".into(),
             force: [20.0, -35.0],
@@ -22,7 +26,7 @@ fn disturbed_line(inverse: InverseName) -> SimConfig {
             off: Some(0.9),
         }],
         gain: vec![GainStep { t: 0.1, kg: -10.0 }],
-        ..SimConfig::paper_line(0.0)
+        ..base
     }
 }
 

@@ -4,16 +4,20 @@
 //! e = x_d − x, ė = ẋ_d − J q̇, N = I − J# J, J# ∈ {J⁺ (26), J̄ (28), J_W⁺ (27)}.
 //!
 //! Null-space velocity (eq. 39/40): φ = k_g K ∇S with S(q) = Σ_i k_i s(q, A_F,i) (one point with k = 1 is eq. 39),
-//! ∇S over all n joints analytic ([`crate::cpu::measures::sensitivity_gradient`]; central differences with a
-//! step `grad_step` > 0 on request), and K diagonal (I by default).
+//! ∇S over all n joints analytic ([`crate::cpu::measures::sensitivity_gradient`]; central differences on request,
+//! [`Gradient`]), and K diagonal (I by default).
 //! φ̇ = k_g K (∇²S) q̇, the Hessian of S along q̇, by a central difference of ∇S along q̇ with step
 //! [`HESS_STEP`] (forcesweep convention; `phi_dot = "zero"` drops it). φ and φ̇ are only evaluated where k_g ≠ 0.
 //!
 //! With friction compensation the closed loop obeys eq. 36 exactly: ë + K_v ė + K_p e = −J H⁻¹ J_Fᵀ F₀, for every
 //! J#, because J J# = I and J N = 0 (the tests check it).
+//!
+//! [`ControllerConfig`] holds the controller's settings as `simulate`, `montecarlo`, `validate` and `bench` give
+//! them (one struct, so they cannot drift apart); [`ControllerConfig::controller`] resolves it into a [`Controller`].
 
+use anyhow::bail;
 use nalgebra::{DMatrix, DVector, Vector2};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::dynamics::{coriolis, friction, gravity, inertia};
 use super::inverse::{generalized, null_projector, Inverse};
@@ -28,13 +32,148 @@ pub const GRAD_STEP: f64 = 1e-5;
 pub const HESS_STEP: f64 = 1e-4;
 
 /// How φ̇ is formed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PhiDot {
     /// k_g K (∇²S) q̇.
     Hessian,
     /// 0.
     Zero,
+}
+
+/// How ∇S is formed.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Gradient {
+    /// [`objective_gradient_analytic`] (the default on every path).
+    #[default]
+    Analytic,
+    /// Central differences with this step (rad).
+    CentralDifference { step: f64 },
+}
+
+impl Gradient {
+    /// The method of a step as [`objective_gradient_step`] takes it (0: analytic).
+    pub fn from_step(step: f64) -> Gradient {
+        if step == 0.0 {
+            Gradient::Analytic
+        } else {
+            Gradient::CentralDifference { step }
+        }
+    }
+
+    /// ∇S at q.
+    pub fn eval(
+        self,
+        model: &Model,
+        q: &[f64],
+        points: &[WeightedPoint],
+    ) -> Result<DVector<f64>, AlgoError> {
+        match self {
+            Gradient::Analytic => objective_gradient_analytic(model, q, points),
+            Gradient::CentralDifference { step } => objective_gradient_step(model, q, points, step),
+        }
+    }
+}
+
+/// A gain given as one value for every axis, or one per axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Gain {
+    Scalar(f64),
+    Diag(Vec<f64>),
+}
+
+impl Gain {
+    /// The diagonal for `n` axes; errors name the config key.
+    pub fn expand(&self, key: &str, n: usize) -> anyhow::Result<DVector<f64>> {
+        let v = match self {
+            Gain::Scalar(g) => vec![*g; n],
+            Gain::Diag(d) if d.len() == n => d.clone(),
+            Gain::Diag(d) => bail!(
+                "{key}: {} values given, {n} needed (or one for all)",
+                d.len()
+            ),
+        };
+        if let Some(bad) = v.iter().find(|g| !g.is_finite() || **g < 0.0) {
+            bail!("{key} = {bad}: gains must be finite and ≥ 0");
+        }
+        Ok(DVector::from_vec(v))
+    }
+}
+
+/// The controller's settings, shared by every config that runs it (`simulate`'s, a study's). The config files
+/// spell them as the top-level keys `kp`, `kv`, `kn`, `k`, `compensate_friction` and `phi_dot`; the gradient
+/// method and the step of φ̇ are set in code only (validation runs the GPU's).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// Diagonal of K_p and K_v (task, 2 axes) and of K_n (joints).
+    pub kp: Gain,
+    pub kv: Gain,
+    pub kn: Gain,
+    /// Diagonal of K in φ = k_g K ∇S (default I).
+    pub k: Option<Gain>,
+    pub compensate_friction: bool,
+    pub phi_dot: PhiDot,
+    pub gradient: Gradient,
+    /// Step of the central difference of ∇S along q̇ ([`HESS_STEP`]).
+    pub hess_step: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            kp: ControllerConfig::default_kp(),
+            kv: ControllerConfig::default_kv(),
+            kn: ControllerConfig::default_kn(),
+            k: None,
+            compensate_friction: false,
+            phi_dot: ControllerConfig::default_phi_dot(),
+            gradient: Gradient::Analytic,
+            hess_step: HESS_STEP,
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// The config files' defaults (serde `default = "…"` needs functions).
+    pub fn default_kp() -> Gain {
+        Gain::Scalar(1000.0)
+    }
+    pub fn default_kv() -> Gain {
+        Gain::Scalar(80.0)
+    }
+    pub fn default_kn() -> Gain {
+        Gain::Scalar(50.0)
+    }
+    pub fn default_phi_dot() -> PhiDot {
+        PhiDot::Hessian
+    }
+
+    /// The controller of an n-link arm with this inverse and these points of S; errors name the config key.
+    pub fn controller(
+        &self,
+        n: usize,
+        inverse: Inverse,
+        points: Vec<WeightedPoint>,
+    ) -> anyhow::Result<Controller> {
+        let kp = self.kp.expand("kp", 2)?;
+        let kv = self.kv.expand("kv", 2)?;
+        Ok(Controller {
+            inverse,
+            kp: Vector2::new(kp[0], kp[1]),
+            kv: Vector2::new(kv[0], kv[1]),
+            kn: self.kn.expand("kn", n)?,
+            k: self
+                .k
+                .as_ref()
+                .map_or(Ok(DVector::from_element(n, 1.0)), |k| k.expand("k", n))?,
+            points,
+            phi_dot: self.phi_dot,
+            compensate_friction: self.compensate_friction,
+            gradient: self.gradient,
+            hess_step: self.hess_step,
+        })
+    }
 }
 
 /// One force point of the optimised objective S = Σ k_i s(A_F,i) (eq. 40).
@@ -57,8 +196,8 @@ pub struct Controller {
     pub points: Vec<WeightedPoint>,
     pub phi_dot: PhiDot,
     pub compensate_friction: bool,
-    /// Step of ∇S by central differences; 0 (the default) for the analytic gradient.
-    pub grad_step: f64,
+    /// How ∇S is formed (analytic by default).
+    pub gradient: Gradient,
     /// Step of the central difference of ∇S along q̇ ([`HESS_STEP`] by default).
     pub hess_step: f64,
 }
@@ -152,12 +291,7 @@ impl Controller {
             return Ok((DVector::zeros(n), DVector::zeros(n)));
         }
         let scale = |v: DVector<f64>| v.component_mul(&self.k) * kg;
-        let phi = scale(objective_gradient_step(
-            model,
-            q,
-            &self.points,
-            self.grad_step,
-        )?);
+        let phi = scale(self.gradient.eval(model, q, &self.points)?);
         let phid = match self.phi_dot {
             PhiDot::Zero => DVector::zeros(n),
             PhiDot::Hessian => {
@@ -165,9 +299,8 @@ impl Controller {
                 let shift = |sgn: f64| -> Vec<f64> {
                     q.iter().zip(qd).map(|(a, b)| a + sgn * hs * b).collect()
                 };
-                let up = objective_gradient_step(model, &shift(1.0), &self.points, self.grad_step)?;
-                let down =
-                    objective_gradient_step(model, &shift(-1.0), &self.points, self.grad_step)?;
+                let up = self.gradient.eval(model, &shift(1.0), &self.points)?;
+                let down = self.gradient.eval(model, &shift(-1.0), &self.points)?;
                 scale((up - down) / (2.0 * hs))
             }
         };

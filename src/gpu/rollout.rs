@@ -11,12 +11,12 @@ use indicatif::ProgressBar;
 use wgpu::util::DeviceExt;
 
 use super::Gpu;
-use crate::sim::{Sim, Trajectory};
+use crate::sim::{Divergence, Sim, Trajectory};
 
 pub const SHADER: &str = include_str!("../../shaders/rollout.wgsl");
 pub const MAX_LINKS: usize = 16;
 pub const MAX_POINTS: usize = 8;
-/// ∇S is analytic in the kernel as on the f64 path (0 marks it, like `Controller::grad_step`); the derivative of
+/// ∇S is analytic in the kernel as on the f64 path (0 marks it, like `Gradient::from_step`); the derivative of
 /// ∇S along q̇ is a central difference whose f32 step is larger than the f64 path's 1e-4, which would drown in
 /// rounding.
 pub const GRAD_STEP_F32: f32 = 0.0;
@@ -92,14 +92,14 @@ pub struct GpuRolloutState {
     pub s_at: [f32; 4],
 }
 
-/// Why a GPU rollout stopped early, as the kernel codes it.
-pub fn reason(code: u32) -> &'static str {
+/// Why a GPU rollout stopped early, as the kernel codes it (`None` for 0: it did not).
+pub fn reason(code: u32) -> Option<Divergence> {
     match code {
-        1 => "the state stopped being finite",
-        2 => "the tip Jacobian J became singular",
-        3 => "the joint-space inertia H stopped being positive definite",
-        4 => "a joint speed exceeded the limit",
-        _ => "",
+        1 => Some(Divergence::NotFinite),
+        2 => Some(Divergence::Singular(None)),
+        3 => Some(Divergence::InertiaNotPd(None)),
+        4 => Some(Divergence::Speed(None)),
+        _ => None,
     }
 }
 

@@ -1,0 +1,260 @@
+//! What a simulation is asked to do: [`SimConfig`] (the `--config` TOML file of `simulate`, every key documented in
+//! the README), its parts, and the paper's two scenarios as presets.
+//!
+//! The controller's settings are one [`ControllerConfig`], shared with the Monte Carlo studies; the file spells
+//! them as top-level keys. `SimConfigFile` is the file's exact layout (key order, defaults, unknown keys
+//! refused with the line they are on), converted to and from [`SimConfig`] by serde's `from`/`into`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::cpu::control::{ControllerConfig, Gain, PhiDot};
+use crate::cpu::ik::Branch;
+
+/// Which generalized inverse the controller uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum InverseName {
+    Pinv,
+    #[default]
+    Dyn,
+    Weighted,
+}
+
+impl InverseName {
+    /// The name as configs and output tables write it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            InverseName::Pinv => "pinv",
+            InverseName::Dyn => "dyn",
+            InverseName::Weighted => "weighted",
+        }
+    }
+}
+
+/// The initial state: `q`, or `q_free` with a branch, solved so that the tip starts on the trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Initial {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_free: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub branch: Option<Branch>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qd: Option<Vec<f64>>,
+}
+
+/// The desired end-effector motion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum TrajectorySpec {
+    /// Hold a point.
+    Hold { point: [f64; 2] },
+    /// A straight line with a trapezoidal velocity profile (|ẍ| = accel, |ẋ| ≤ vmax), moving from `start` s.
+    Line {
+        from: [f64; 2],
+        to: [f64; 2],
+        start: f64,
+        accel: f64,
+        vmax: f64,
+    },
+}
+
+/// A force F₀ at a body point, on from `on` (s) until `off` (s, never if absent).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ForceSpec {
+    pub at: String,
+    pub force: [f64; 2],
+    #[serde(default)]
+    pub on: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub off: Option<f64>,
+}
+
+/// A point of the optimised objective (eq. 40).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptimisePoint {
+    pub at: String,
+    #[serde(default = "one")]
+    pub weight: f64,
+}
+
+/// k_g from time `t` on (k_g is 0 before the first step).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainStep {
+    pub t: f64,
+    pub kg: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn default_arm() -> String {
+    "paper".into()
+}
+fn default_dt() -> f64 {
+    1e-3
+}
+
+/// A simulation, as written in a `--config` TOML file (every key is documented in the README).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "SimConfigFile", into = "SimConfigFile")]
+pub struct SimConfig {
+    pub arm: String,
+    pub dt: f64,
+    pub duration: f64,
+    pub inverse: InverseName,
+    pub weights: Option<Vec<f64>>,
+    /// Gains, K, φ̇, ∇S and friction compensation.
+    pub controller: ControllerConfig,
+    pub initial: Initial,
+    pub trajectory: TrajectorySpec,
+    pub forces: Vec<ForceSpec>,
+    /// The points of S; default: the first force's point with weight 1.
+    pub optimise: Vec<OptimisePoint>,
+    pub gain: Vec<GainStep>,
+}
+
+/// The layout of a simulation's TOML file (the keys of [`SimConfig`], the controller's at the top level).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename = "SimConfig", deny_unknown_fields)]
+struct SimConfigFile {
+    #[serde(default = "default_arm")]
+    arm: String,
+    #[serde(default = "default_dt")]
+    dt: f64,
+    duration: f64,
+    #[serde(default)]
+    inverse: InverseName,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    weights: Option<Vec<f64>>,
+    #[serde(default = "ControllerConfig::default_kp")]
+    kp: Gain,
+    #[serde(default = "ControllerConfig::default_kv")]
+    kv: Gain,
+    #[serde(default = "ControllerConfig::default_kn")]
+    kn: Gain,
+    /// Diagonal of K in φ = k_g K ∇S (default I).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    k: Option<Gain>,
+    #[serde(default)]
+    compensate_friction: bool,
+    #[serde(default = "ControllerConfig::default_phi_dot")]
+    phi_dot: PhiDot,
+    initial: Initial,
+    trajectory: TrajectorySpec,
+    #[serde(default)]
+    forces: Vec<ForceSpec>,
+    #[serde(default)]
+    optimise: Vec<OptimisePoint>,
+    #[serde(default)]
+    gain: Vec<GainStep>,
+}
+
+impl From<SimConfigFile> for SimConfig {
+    fn from(f: SimConfigFile) -> Self {
+        SimConfig {
+            arm: f.arm,
+            dt: f.dt,
+            duration: f.duration,
+            inverse: f.inverse,
+            weights: f.weights,
+            controller: ControllerConfig {
+                kp: f.kp,
+                kv: f.kv,
+                kn: f.kn,
+                k: f.k,
+                compensate_friction: f.compensate_friction,
+                phi_dot: f.phi_dot,
+                ..ControllerConfig::default()
+            },
+            initial: f.initial,
+            trajectory: f.trajectory,
+            forces: f.forces,
+            optimise: f.optimise,
+            gain: f.gain,
+        }
+    }
+}
+
+impl From<SimConfig> for SimConfigFile {
+    fn from(c: SimConfig) -> Self {
+        let ctl = c.controller;
+        SimConfigFile {
+            arm: c.arm,
+            dt: c.dt,
+            duration: c.duration,
+            inverse: c.inverse,
+            weights: c.weights,
+            kp: ctl.kp,
+            kv: ctl.kv,
+            kn: ctl.kn,
+            k: ctl.k,
+            compensate_friction: ctl.compensate_friction,
+            phi_dot: ctl.phi_dot,
+            initial: c.initial,
+            trajectory: c.trajectory,
+            forces: c.forces,
+            optimise: c.optimise,
+            gain: c.gain,
+        }
+    }
+}
+
+impl SimConfig {
+    /// The paper's hold run (Figs. 11–12): tip held at [0, 2.2], F₀ = [50, −86.6] N at the end of link 2 from
+    /// 0.2 s, k_g = −20 from 3.5 s, 5 s.
+    pub fn paper_hold() -> SimConfig {
+        SimConfig {
+            arm: "paper".into(),
+            dt: 1e-3,
+            duration: 5.0,
+            inverse: InverseName::Dyn,
+            weights: None,
+            controller: ControllerConfig::default(),
+            initial: Initial {
+                q_free: Some(vec![2.2, -1.2]),
+                branch: Some(Branch::Minus),
+                ..Initial::default()
+            },
+            trajectory: TrajectorySpec::Hold { point: [0.0, 2.2] },
+            forces: vec![ForceSpec {
+                at: "2:1.0".into(),
+                force: [50.0, -86.6],
+                on: 0.2,
+                off: None,
+            }],
+            optimise: Vec::new(),
+            gain: vec![GainStep { t: 3.5, kg: -20.0 }],
+        }
+    }
+
+    /// The paper's line run (Fig. 13, forcesweep convention): [0, 2.2] → [1, 2.2] from 0.5 s (2 m/s², 0.5 m/s),
+    /// the same force from 0.2 s, 4 s, with k_g constant throughout.
+    pub fn paper_line(kg: f64) -> SimConfig {
+        SimConfig {
+            duration: 4.0,
+            trajectory: TrajectorySpec::Line {
+                from: [0.0, 2.2],
+                to: [1.0, 2.2],
+                start: 0.5,
+                accel: 2.0,
+                vmax: 0.5,
+            },
+            gain: if kg != 0.0 {
+                vec![GainStep { t: 0.0, kg }]
+            } else {
+                Vec::new()
+            },
+            ..SimConfig::paper_hold()
+        }
+    }
+
+    pub fn from_toml(text: &str, origin: &str) -> anyhow::Result<SimConfig> {
+        toml::from_str(text).map_err(|e| anyhow::anyhow!("{origin}: {}", e.to_string().trim()))
+    }
+}

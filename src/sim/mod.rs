@@ -1,0 +1,30 @@
+//! Closed-loop simulation on the f64 reference path: the controller of eq. 33 ([`crate::cpu::control`]) driving the
+//! plant of eq. 29 under external forces, integrated by classical RK4 with a fixed step.
+//!
+//! Conventions (`shared/paper.md`, "Control" and "The paper's simulations"):
+//! - **zero-order hold**: τ and the external torque Σ J_Fᵀ F₀ are evaluated at the start of each step and held
+//!   through the four RK4 stages (a 1/dt Hz digital controller; MuJoCo's semantics for `qfrc_applied`);
+//! - **switches** (force on/off, k_g steps) take effect at the first step whose start time t_k = k·dt satisfies
+//!   t_k ≥ t_switch (to within 10⁻⁹ dt, so that 0.2 s at dt = 1 ms is step 200);
+//! - **samples**: the state at each switch time, before the switch acts (the start of that step), and at the end;
+//! - the run **diverges** — and stops, keeping what it has — when J becomes singular (σ_min/σ_max < 10⁻¹⁰), H stops
+//!   being positive definite, a state stops being finite, or a joint speed exceeds [`MAX_SPEED`].
+
+pub mod config;
+pub mod csv;
+pub mod run;
+pub mod system;
+pub mod trajectory;
+
+pub use self::csv::csv;
+/// Kept at its old path: gains are part of the shared [`crate::cpu::control::ControllerConfig`].
+pub use crate::cpu::control::Gain;
+pub use config::{
+    ForceSpec, GainStep, Initial, InverseName, OptimisePoint, SimConfig, TrajectorySpec,
+};
+pub use run::{run, Diverged, Divergence, Row, Sample, SimResult};
+pub use system::{step_at, Sim, StepForce, Switch};
+pub use trajectory::Trajectory;
+
+/// Joint speed (rad/s) past which a run counts as diverged.
+pub const MAX_SPEED: f64 = 1e4;

@@ -1,0 +1,248 @@
+//! The run loop: the controller evaluated at the start of each step, τ and the external torque held through the
+//! four stages of a classical RK4 step (zero-order hold), the logged rows and the samples at the switches, and
+//! the reasons a run stops early ([`Divergence`], shared with the GPU rollouts).
+
+use nalgebra::DVector;
+use serde::Serialize;
+
+use super::system::Sim;
+use super::MAX_SPEED;
+use crate::cpu::control::ControlOut;
+use crate::cpu::dynamics::{external_torque, forward_dynamics};
+use crate::cpu::integrate::rk4_step;
+use crate::cpu::AlgoError;
+
+/// One logged instant.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub t: f64,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub x: [f64; 2],
+    pub e: [f64; 2],
+    pub e_norm: f64,
+    pub s: f64,
+    pub tau: Vec<f64>,
+}
+
+/// The state at a switch (before it acts) or at the end.
+#[derive(Debug, Clone, Serialize)]
+pub struct Sample {
+    pub t: f64,
+    pub what: String,
+    pub e_norm: f64,
+    pub s: f64,
+    pub q: Vec<f64>,
+}
+
+/// Why a run stopped early. The f64 path knows the details; the GPU kernel reports only a code
+/// ([`crate::gpu::rollout::reason`] maps it here), so the details are optional.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Divergence {
+    /// q or q̇ stopped being finite (GPU code 1).
+    NotFinite,
+    /// A matrix of the controller became singular (GPU code 2: the tip Jacobian J).
+    Singular(Option<AlgoError>),
+    /// The joint-space inertia H stopped being positive definite (GPU code 3).
+    InertiaNotPd(Option<AlgoError>),
+    /// A joint speed passed [`MAX_SPEED`] (GPU code 4); the f64 path gives the speed.
+    Speed(Option<f64>),
+    /// Any other failure of the controller or the plant on the f64 path.
+    Other(AlgoError),
+}
+
+impl From<AlgoError> for Divergence {
+    fn from(e: AlgoError) -> Self {
+        match e {
+            AlgoError::Singular { .. } => Divergence::Singular(Some(e)),
+            AlgoError::InertiaNotPd => Divergence::InertiaNotPd(Some(e)),
+            e => Divergence::Other(e),
+        }
+    }
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Divergence::NotFinite => write!(f, "the state stopped being finite"),
+            Divergence::Singular(Some(e))
+            | Divergence::InertiaNotPd(Some(e))
+            | Divergence::Other(e) => write!(f, "{e}"),
+            Divergence::Singular(None) => write!(f, "the tip Jacobian J became singular"),
+            Divergence::InertiaNotPd(None) => write!(
+                f,
+                "the joint-space inertia H stopped being positive definite"
+            ),
+            Divergence::Speed(Some(v)) => write!(
+                f,
+                "a joint speed reached {v:.3e} rad/s (limit {MAX_SPEED:e})"
+            ),
+            Divergence::Speed(None) => write!(f, "a joint speed exceeded the limit"),
+        }
+    }
+}
+
+/// Where and why a run diverged; `reason` is the text of `cause` (what the outputs record).
+#[derive(Debug, Clone, Serialize)]
+pub struct Diverged {
+    pub t: f64,
+    pub step: usize,
+    pub reason: String,
+    #[serde(skip)]
+    pub cause: Divergence,
+}
+
+impl Diverged {
+    pub fn new(t: f64, step: usize, cause: Divergence) -> Diverged {
+        Diverged {
+            t,
+            step,
+            reason: cause.to_string(),
+            cause,
+        }
+    }
+}
+
+/// What a run produced.
+#[derive(Debug, Clone, Serialize)]
+pub struct SimResult {
+    #[serde(skip)]
+    pub rows: Vec<Row>,
+    pub samples: Vec<Sample>,
+    pub max_e_norm: f64,
+    pub t_max_e_norm: f64,
+    pub rms_e_norm: f64,
+    pub steps: usize,
+    pub diverged: Option<Diverged>,
+}
+
+impl SimResult {
+    pub fn sample(&self, what: &str) -> Option<&Sample> {
+        self.samples.iter().find(|s| s.what == what)
+    }
+}
+
+/// What the loop accumulates: the logged rows, the samples and the statistics of ‖e‖.
+struct Log {
+    every: usize,
+    rows: Vec<Row>,
+    samples: Vec<Sample>,
+    max_e: f64,
+    t_max: f64,
+    sum_e2: f64,
+    count: usize,
+}
+
+impl Log {
+    /// Records the state at the start of step k (the last step also as the "end" sample).
+    fn record(&mut self, sim: &Sim, k: usize, q: &[f64], qd: &[f64], out: &ControlOut) {
+        let t = k as f64 * sim.dt;
+        let last = k == sim.steps;
+        let e_norm = out.e.norm();
+        if e_norm > self.max_e {
+            self.max_e = e_norm;
+            self.t_max = t;
+        }
+        self.sum_e2 += e_norm * e_norm;
+        self.count += 1;
+        let sample = |t: f64, what: String| Sample {
+            t,
+            what,
+            e_norm,
+            s: out.s,
+            q: q.to_vec(),
+        };
+        for sw in sim.switches.iter().filter(|s| s.step == k) {
+            self.samples.push(sample(sw.t, sw.what.clone()));
+        }
+        if k % self.every == 0 || last {
+            self.rows.push(Row {
+                t,
+                q: q.to_vec(),
+                qd: qd.to_vec(),
+                x: [out.x.x, out.x.y],
+                e: [out.e.x, out.e.y],
+                e_norm,
+                s: out.s,
+                tau: out.tau.iter().copied().collect(),
+            });
+        }
+        if last {
+            self.samples.push(sample(t, "end".into()));
+        }
+    }
+
+    fn finish(self, steps: usize, diverged: Option<Diverged>) -> SimResult {
+        SimResult {
+            rows: self.rows,
+            samples: self.samples,
+            max_e_norm: self.max_e,
+            t_max_e_norm: self.t_max,
+            rms_e_norm: (self.sum_e2 / self.count.max(1) as f64).sqrt(),
+            steps,
+            diverged,
+        }
+    }
+}
+
+/// One RK4 step from (q, q̇) under τ and Σ J_Fᵀ F₀ held from the start of step k.
+fn advance(
+    sim: &Sim,
+    k: usize,
+    q: &[f64],
+    qd: &[f64],
+    tau: &DVector<f64>,
+) -> Result<(Vec<f64>, Vec<f64>), AlgoError> {
+    let model = &sim.model;
+    let held = tau + external_torque(model, q, &sim.forces_at(k));
+    rk4_step(q, qd, sim.dt, |x, v| {
+        forward_dynamics(model, x, v, &held, &[]).map(|a| a.as_slice().to_vec())
+    })
+}
+
+/// Why a new state ends the run, if it does.
+fn check_state(q: &[f64], qd: &[f64]) -> Option<Divergence> {
+    let bad = |v: &[f64]| v.iter().any(|x| !x.is_finite());
+    if bad(q) || bad(qd) {
+        return Some(Divergence::NotFinite);
+    }
+    qd.iter()
+        .find(|v| v.abs() > MAX_SPEED)
+        .map(|v| Divergence::Speed(Some(*v)))
+}
+
+/// Runs the simulation, logging every `every`-th step (and the last state).
+pub fn run(sim: &Sim, every: usize) -> SimResult {
+    let (mut q, mut qd) = (sim.q0.clone(), sim.qd0.clone());
+    let mut log = Log {
+        every: every.max(1),
+        rows: Vec::new(),
+        samples: Vec::new(),
+        max_e: 0.0,
+        t_max: 0.0,
+        sum_e2: 0.0,
+        count: 0,
+    };
+    let mut k = 0;
+    let diverged = loop {
+        let t = k as f64 * sim.dt;
+        let r = sim.trajectory.at(t);
+        let out = match sim.controller.torque(&sim.model, &q, &qd, &r, sim.kg(k)) {
+            Ok(o) => o,
+            Err(e) => break Some(Diverged::new(t, k, e.into())),
+        };
+        log.record(sim, k, &q, &qd, &out);
+        if k == sim.steps {
+            break None;
+        }
+        match advance(sim, k, &q, &qd, &out.tau) {
+            Ok((q1, v1)) => (q, qd) = (q1, v1),
+            Err(e) => break Some(Diverged::new(t, k, e.into())),
+        }
+        k += 1;
+        if let Some(cause) = check_state(&q, &qd) {
+            break Some(Diverged::new(k as f64 * sim.dt, k, cause));
+        }
+    };
+    log.finish(k, diverged)
+}

@@ -1,0 +1,269 @@
+//! The resolved system of a simulation: [`Sim`], a [`SimConfig`] checked key by key (errors name the key) and
+//! turned into the arm, the controller, the reference, the forces and k_g schedules in steps, and the switch
+//! times at which the run samples its state.
+
+use anyhow::{bail, Context};
+use nalgebra::Vector2;
+use serde::Serialize;
+
+use super::config::{InverseName, SimConfig};
+use super::trajectory::Trajectory;
+use crate::cpu::control::{Controller, WeightedPoint};
+use crate::cpu::dynamics::PointForce;
+use crate::cpu::ik::{solve_last_two, Branch};
+use crate::cpu::inverse::Inverse;
+use crate::cpu::kinematics::BodyPoint;
+use crate::model::Model;
+
+/// A switch of the schedules: its time, its step and what it does.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Switch {
+    pub t: f64,
+    pub step: usize,
+    pub what: String,
+}
+
+/// A force of a resolved simulation: (point, force, first step on, first step off).
+pub type StepForce = (BodyPoint, Vector2<f64>, usize, usize);
+
+/// A validated, resolved simulation.
+#[derive(Debug, Clone)]
+pub struct Sim {
+    pub model: Model,
+    pub dt: f64,
+    pub steps: usize,
+    pub controller: Controller,
+    pub q0: Vec<f64>,
+    pub qd0: Vec<f64>,
+    pub trajectory: Trajectory,
+    /// (point, force, first step on, first step off).
+    pub forces: Vec<StepForce>,
+    /// (first step, k_g), in order.
+    pub gains: Vec<(usize, f64)>,
+    pub switches: Vec<Switch>,
+}
+
+/// The first step whose start time is at or after t.
+pub fn step_at(t: f64, dt: f64) -> usize {
+    (t / dt - 1e-9).ceil().max(0.0) as usize
+}
+
+impl Sim {
+    pub fn new(cfg: &SimConfig) -> anyhow::Result<Sim> {
+        let model = Model::from_spec(&cfg.arm).map_err(|e| anyhow::anyhow!("arm: {e:#}"))?;
+        let n = model.n();
+        for (key, v) in [("dt", cfg.dt), ("duration", cfg.duration)] {
+            if !v.is_finite() || v <= 0.0 {
+                bail!("{key} = {v}: must be a finite number > 0 (s)");
+            }
+        }
+        let steps = (cfg.duration / cfg.dt - 1e-9).ceil() as usize;
+        let inverse = inverse(cfg, n)?;
+        let forces = forces(cfg, &model)?;
+        let points = optimised_points(cfg, &model, &forces)?;
+        let gains = gains(cfg)?;
+        let controller = cfg.controller.controller(n, inverse, points)?;
+        let trajectory = Trajectory::new(&cfg.trajectory)?;
+        let q0 = initial_q(cfg, &model, trajectory.at(0.0).x)?;
+        let qd0 = match &cfg.initial.qd {
+            Some(v) if v.len() != n || v.iter().any(|x| !x.is_finite()) => {
+                bail!("initial.qd = {v:?}: {n} finite speeds needed")
+            }
+            Some(v) => v.clone(),
+            None => vec![0.0; n],
+        };
+        Ok(Sim {
+            model,
+            dt: cfg.dt,
+            steps,
+            controller,
+            q0,
+            qd0,
+            trajectory,
+            forces,
+            gains,
+            switches: switches(cfg, steps),
+        })
+    }
+
+    /// k_g during step k.
+    pub fn kg(&self, k: usize) -> f64 {
+        self.gains
+            .iter()
+            .rev()
+            .find(|(s, _)| *s <= k)
+            .map_or(0.0, |g| g.1)
+    }
+
+    /// The external forces acting during step k.
+    pub fn forces_at(&self, k: usize) -> Vec<PointForce> {
+        self.forces
+            .iter()
+            .filter(|(_, _, on, off)| *on <= k && k < *off)
+            .map(|(at, f, _, _)| PointForce { at: *at, force: *f })
+            .collect()
+    }
+}
+
+fn inverse(cfg: &SimConfig, n: usize) -> anyhow::Result<Inverse> {
+    Ok(match cfg.inverse {
+        InverseName::Pinv => Inverse::Pinv,
+        InverseName::Dyn => Inverse::Dyn,
+        InverseName::Weighted => {
+            let w = cfg
+                .weights
+                .as_ref()
+                .context("weights: needed with inverse = \"weighted\" (one per joint)")?;
+            if w.len() != n || w.iter().any(|v| !v.is_finite() || *v <= 0.0) {
+                bail!("weights = {w:?}: {n} finite values > 0 needed");
+            }
+            Inverse::Weighted(crate::cpu::control::diag(w))
+        }
+    })
+}
+
+/// A body point of the config, its key in the message.
+fn point(model: &Model, key: String, spec: &str) -> anyhow::Result<BodyPoint> {
+    BodyPoint::parse(spec, model)
+        .map_err(|e| anyhow::anyhow!("{key}: {}", format!("{e:#}").replace("--at ", "")))
+}
+
+fn forces(cfg: &SimConfig, model: &Model) -> anyhow::Result<Vec<StepForce>> {
+    let mut forces = Vec::new();
+    for (i, f) in cfg.forces.iter().enumerate() {
+        let at = point(model, format!("forces[{i}].at"), &f.at)?;
+        if !f.force.iter().all(|v| v.is_finite()) {
+            bail!("forces[{i}].force = {:?}: not finite", f.force);
+        }
+        if !f.on.is_finite() || f.on < 0.0 {
+            bail!("forces[{i}].on = {}: must be ≥ 0", f.on);
+        }
+        let off = match f.off {
+            Some(o) if !o.is_finite() || o < f.on => {
+                bail!("forces[{i}].off = {o}: must be ≥ on = {}", f.on)
+            }
+            Some(o) => step_at(o, cfg.dt),
+            None => usize::MAX,
+        };
+        forces.push((
+            at,
+            Vector2::new(f.force[0], f.force[1]),
+            step_at(f.on, cfg.dt),
+            off,
+        ));
+    }
+    Ok(forces)
+}
+
+/// The points of S: `optimise`, or the first force's point with weight 1.
+fn optimised_points(
+    cfg: &SimConfig,
+    model: &Model,
+    forces: &[StepForce],
+) -> anyhow::Result<Vec<WeightedPoint>> {
+    if cfg.optimise.is_empty() {
+        return Ok(forces
+            .first()
+            .map(|f| WeightedPoint {
+                at: f.0,
+                weight: 1.0,
+            })
+            .into_iter()
+            .collect());
+    }
+    cfg.optimise
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            if !o.weight.is_finite() {
+                bail!("optimise[{i}].weight = {}: not finite", o.weight);
+            }
+            Ok(WeightedPoint {
+                at: point(model, format!("optimise[{i}].at"), &o.at)?,
+                weight: o.weight,
+            })
+        })
+        .collect()
+}
+
+fn gains(cfg: &SimConfig) -> anyhow::Result<Vec<(usize, f64)>> {
+    let mut gains = Vec::new();
+    for (i, g) in cfg.gain.iter().enumerate() {
+        if !g.t.is_finite() || g.t < 0.0 || !g.kg.is_finite() {
+            bail!(
+                "gain[{i}]: t = {}, kg = {} must be finite with t ≥ 0",
+                g.t,
+                g.kg
+            );
+        }
+        if i > 0 && g.t < cfg.gain[i - 1].t {
+            bail!("gain[{i}].t = {}: the steps must be in time order", g.t);
+        }
+        gains.push((step_at(g.t, cfg.dt), g.kg));
+    }
+    Ok(gains)
+}
+
+/// q0: `initial.q`, or `initial.q_free` with the last two joints solved onto the trajectory's start x0.
+fn initial_q(cfg: &SimConfig, model: &Model, x0: Vector2<f64>) -> anyhow::Result<Vec<f64>> {
+    let n = model.n();
+    match (&cfg.initial.q, &cfg.initial.q_free) {
+        (Some(q), None) => {
+            if q.len() != n || q.iter().any(|v| !v.is_finite()) {
+                bail!("initial.q = {q:?}: {n} finite angles needed");
+            }
+            Ok(q.clone())
+        }
+        (None, Some(free)) => {
+            if free.len() + 2 != n || free.iter().any(|v| !v.is_finite()) {
+                bail!(
+                    "initial.q_free = {free:?}: {} finite angles needed (q1…q{})",
+                    n - 2,
+                    n - 2
+                );
+            }
+            let b = cfg.initial.branch.unwrap_or(Branch::Minus);
+            solve_last_two(model, free, x0, b).map_err(|u| {
+                anyhow::anyhow!(
+                    "initial.q_free = {free:?}: the trajectory's start {:?} is out of reach ({:.4} m from joint {}, \
+                     the last two links reach [{:.4}, {:.4}])",
+                    [x0.x, x0.y],
+                    u.distance,
+                    n - 1,
+                    u.min,
+                    u.max
+                )
+            })
+        }
+        _ => bail!("initial: give exactly one of q or q_free"),
+    }
+}
+
+/// The switches of the schedules within the run, in step order.
+fn switches(cfg: &SimConfig, steps: usize) -> Vec<Switch> {
+    let mut switches = Vec::new();
+    for (i, f) in cfg.forces.iter().enumerate() {
+        switches.push(Switch {
+            t: f.on,
+            step: step_at(f.on, cfg.dt),
+            what: format!("force {} on", i + 1),
+        });
+        if let Some(o) = f.off {
+            switches.push(Switch {
+                t: o,
+                step: step_at(o, cfg.dt),
+                what: format!("force {} off", i + 1),
+            });
+        }
+    }
+    for g in &cfg.gain {
+        switches.push(Switch {
+            t: g.t,
+            step: step_at(g.t, cfg.dt),
+            what: format!("k_g = {}", g.kg),
+        });
+    }
+    switches.retain(|s| s.step <= steps);
+    switches.sort_by_key(|s| s.step);
+    switches
+}
