@@ -1,4 +1,5 @@
-//! `forcesweep montecarlo` and `forcesweep merge`: Monte Carlo force studies (see `crate::montecarlo`).
+//! `forcesweep montecarlo` and `forcesweep merge`: the flags of Monte Carlo force studies; the studies, their
+//! outputs and merging are `crate::montecarlo`'s.
 
 use std::path::PathBuf;
 
@@ -6,7 +7,7 @@ use anyhow::{bail, Context};
 use clap::Args;
 
 use crate::gpu::GpuOptions;
-use crate::montecarlo::{merge, run_study, Study, StudyConfig};
+use crate::montecarlo::{merge, run_and_report, Study, StudyConfig};
 
 #[derive(Debug, Args)]
 pub struct MonteCarlo {
@@ -64,8 +65,7 @@ impl MonteCarlo {
             Some(p) => {
                 let text = std::fs::read_to_string(p)
                     .with_context(|| format!("--config {}: cannot read", p.display()))?;
-                toml::from_str::<StudyConfig>(&text)
-                    .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.to_string().trim()))?
+                StudyConfig::from_toml(&text, &p.display().to_string())?
             }
             None => StudyConfig::default(),
         };
@@ -86,53 +86,18 @@ impl MonteCarlo {
             .out
             .clone()
             .unwrap_or_else(|| PathBuf::from("outputs/montecarlo"));
-        let t0 = std::time::Instant::now();
-        let rows = run_study(
-            &study,
-            &out,
-            gpu.as_ref(),
-            shard,
-            self.resume,
-            self.force,
-            true,
-        )?;
-        let elapsed = t0.elapsed().as_secs_f64();
-        let steps: f64 = rows.len() as f64 * (study.templates[0].steps as f64 + 1.0);
         let device = gpu
             .as_ref()
             .map_or_else(super::cpu_device, |g| g.describe());
-        // timing and device go beside the results, which stay a pure function of the study
-        let run = serde_json::json!({
-            "device": device,
-            "elapsed_s": elapsed,
-            "rollout_steps": steps,
-            "steps_per_s": steps / elapsed.max(1e-9),
-            "command": std::env::args().collect::<Vec<_>>(),
-            "resumed": self.resume,
-        });
-        crate::util::write_atomic(
-            &out.join("run.json"),
-            serde_json::to_string_pretty(&run)?.as_bytes(),
-        )?;
-        let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json"))?)?;
-        for (inv, v) in s["by_inverse"].as_object().into_iter().flatten() {
-            eprintln!(
-                "{inv}: {} pairs; median max ‖e‖ without {:.4} m, with {:.4} m; optimisation worse in {:.1} % ; diverged {} / {}",
-                v["pairs"],
-                v["without"]["max_e"]["p50"].as_f64().unwrap_or(f64::NAN),
-                v["with"]["max_e"]["p50"].as_f64().unwrap_or(f64::NAN),
-                100.0 * v["fraction_worse"].as_f64().unwrap_or(f64::NAN),
-                v["without"]["diverged"],
-                v["with"]["diverged"],
-            );
-        }
-        eprintln!(
-            "montecarlo: {} rollouts in {elapsed:.1} s on {device} → {}",
-            rows.len(),
-            out.display()
-        );
-        Ok(())
+        run_and_report(
+            &study,
+            &out,
+            gpu.as_ref(),
+            &device,
+            shard,
+            self.resume,
+            self.force,
+        )
     }
 }
 

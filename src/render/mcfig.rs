@@ -1,47 +1,51 @@
-//! Figures of Monte Carlo studies (drawn with the CPU renderer, so a merged study's PNGs equal an unsplit one's):
-//! the histogram of the improvement ratio and the map of its median over force direction × position along the
-//! body.
-
-use std::path::Path;
+//! Figures of Monte Carlo studies, drawn with the CPU renderer (so a merged study's PNGs equal an unsplit one's)
+//! from plain data the study computes (`crate::montecarlo` owns the numbers; this module only draws them): the
+//! histogram of the improvement ratio and the map of its median over force direction × position along the body.
 
 use super::canvas::{Canvas, HAlign, VAlign, BLACK, BLUE, GREY, LIGHT_GREY, RED};
 use super::colormap::Colormap;
 use super::heatmap::{
     draw_axes, draw_colorbar, fmt_num, render_cpu, Field, HeatStyle, PlotRect, Renderer, Scale,
 };
-use crate::montecarlo::{pairs, Row, Study, RATIO_BINS};
 
-/// Writes `hist_ratio_{inverse}.png` and `map_ratio_{inverse}.png` for every inverse of the study.
-pub fn figures(dir: &Path, study: &Study, rows: &[Row]) -> anyhow::Result<()> {
-    for inv in &study.cfg.inverses {
-        let name = match inv {
-            crate::sim::InverseName::Pinv => "pinv",
-            _ => "dyn",
-        };
-        let ps: Vec<_> = pairs(rows, name)
-            .into_iter()
-            .filter(|(a, b)| !a.diverged && !b.diverged)
-            .collect();
-        let ratio: Vec<(f64, &Row)> = ps.iter().map(|(a, b)| (b.max_e / a.max_e, *a)).collect();
-        histogram(&ratio, name, study).save(&dir.join(format!("hist_ratio_{name}.png")))?;
-        ratio_map(&ratio, name, study)?.save(&dir.join(format!("map_ratio_{name}.png")))?;
-    }
-    Ok(())
+/// The histogram of log10(ratio) of one inverse, as drawn.
+#[derive(Debug, Clone)]
+pub struct RatioHistogramFigure {
+    /// The range of log10(ratio) and the counts of its equal bins (values outside in the outer bins).
+    pub lo: f64,
+    pub hi: f64,
+    pub counts: Vec<u64>,
+    /// How many ratios there are, how many are > 1, and their median.
+    pub total: usize,
+    pub worse: usize,
+    pub median: f64,
+    /// The inverse as the title writes it (e.g. `J\bar`), and the footnote.
+    pub inverse_label: String,
+    pub note: String,
 }
 
-fn histogram(ratio: &[(f64, &Row)], name: &str, study: &Study) -> Canvas {
-    let (lo, hi, nb) = RATIO_BINS;
-    let mut counts = vec![0usize; nb];
-    for (r, _) in ratio {
-        let x = r.log10().clamp(lo, hi - 1e-12);
-        counts[((x - lo) / (hi - lo) * nb as f64) as usize] += 1;
-    }
+/// The map of the median log10(ratio) of one inverse, as drawn.
+#[derive(Debug, Clone)]
+pub struct RatioMapFigure {
+    /// ni × nj values, direction-major (NaN: no samples), and the cell-centre extents of both axes.
+    pub values: Vec<f32>,
+    pub ni: usize,
+    pub nj: usize,
+    pub x: (f64, f64),
+    pub y: (f64, f64),
+    /// Distances along the arm of the joints between links (drawn as lines).
+    pub joints: Vec<f64>,
+    pub inverse_label: String,
+}
+
+/// The histogram of the improvement ratio.
+pub fn ratio_histogram(h: &RatioHistogramFigure) -> Canvas {
+    let (lo, hi, nb) = (h.lo, h.hi, h.counts.len());
     let mut c = Canvas::new(900, 520);
     c.text(
         &format!(
             "max ‖e‖ with optimisation / without, {} disturbances, {}",
-            ratio.len(),
-            if name == "dyn" { "J\\bar" } else { "J^{+}" }
+            h.total, h.inverse_label
         ),
         450.0,
         24.0,
@@ -50,7 +54,7 @@ fn histogram(ratio: &[(f64, &Row)], name: &str, study: &Study) -> Canvas {
         HAlign::Center,
         VAlign::Middle,
     );
-    let ymax = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.1;
+    let ymax = h.counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.1;
     let r = PlotRect {
         x: 90.0,
         y: 60.0,
@@ -59,7 +63,7 @@ fn histogram(ratio: &[(f64, &Row)], name: &str, study: &Study) -> Canvas {
         x_range: (lo, hi),
         y_range: (0.0, ymax),
     };
-    for (i, &k) in counts.iter().enumerate() {
+    for (i, &k) in h.counts.iter().enumerate() {
         let a = lo + (hi - lo) * i as f64 / nb as f64;
         let b = lo + (hi - lo) * (i + 1) as f64 / nb as f64;
         let (x0, y0) = r.to_px(a, k as f64);
@@ -76,14 +80,13 @@ fn histogram(ratio: &[(f64, &Row)], name: &str, study: &Study) -> Canvas {
         "disturbances",
         false,
     );
-    let worse = ratio.iter().filter(|(x, _)| *x > 1.0).count();
     c.text(
         &format!(
             "worse with optimisation: {} of {} ({:.1} %); median ratio {}",
-            worse,
-            ratio.len(),
-            100.0 * worse as f64 / ratio.len().max(1) as f64,
-            fmt_num(median(ratio.iter().map(|x| x.0).collect()))
+            h.worse,
+            h.total,
+            100.0 * h.worse as f64 / h.total.max(1) as f64,
+            fmt_num(h.median)
         ),
         450.0,
         480.0,
@@ -93,10 +96,7 @@ fn histogram(ratio: &[(f64, &Row)], name: &str, study: &Study) -> Canvas {
         VAlign::Middle,
     );
     c.text(
-        &format!(
-            "study: {} s, k_g = {} from {} s",
-            study.cfg.duration, study.cfg.kg, study.cfg.kg_on
-        ),
+        &h.note,
         20.0,
         508.0,
         12.0,
@@ -107,40 +107,14 @@ fn histogram(ratio: &[(f64, &Row)], name: &str, study: &Study) -> Canvas {
     c
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-/// Median log10 ratio in bins of force direction (x, 24 × 15°) and position of A_F along the arm (y, 16 bins).
-fn ratio_map(ratio: &[(f64, &Row)], name: &str, study: &Study) -> anyhow::Result<Canvas> {
-    let (ni, nj) = (24usize, 16usize);
-    let reach = study.model.reach();
-    let mut bins: Vec<Vec<f64>> = vec![Vec::new(); ni * nj];
-    for (r, row) in ratio {
-        let i = ((row.direction_deg.rem_euclid(360.0) / 360.0 * ni as f64) as usize).min(ni - 1);
-        let j = ((row.arc(&study.model) / reach * nj as f64) as usize).min(nj - 1);
-        bins[i * nj + j].push(r.log10());
-    }
-    let values: Vec<f32> = bins
-        .into_iter()
-        .map(|b| {
-            if b.is_empty() {
-                f32::NAN
-            } else {
-                median(b) as f32
-            }
-        })
-        .collect();
+/// The map of the median log10 ratio over force direction (x) and position of A_F along the arm (y).
+pub fn ratio_map(m: &RatioMapFigure) -> anyhow::Result<Canvas> {
     let field = Field {
-        values,
-        ni,
-        nj,
-        x: (7.5, 352.5),
-        y: (reach / 32.0, reach - reach / 32.0),
+        values: m.values.clone(),
+        ni: m.ni,
+        nj: m.nj,
+        x: m.x,
+        y: m.y,
     };
     let lim = field
         .finite_range()
@@ -156,7 +130,7 @@ fn ratio_map(ratio: &[(f64, &Row)], name: &str, study: &Study) -> anyhow::Result
     c.text(
         &format!(
             "median log_{{10}}(max ‖e‖ with / without), {}",
-            if name == "dyn" { "J\\bar" } else { "J^{+}" }
+            m.inverse_label
         ),
         380.0,
         24.0,
@@ -175,10 +149,8 @@ fn ratio_map(ratio: &[(f64, &Row)], name: &str, study: &Study) -> anyhow::Result
     };
     let img = render_cpu(&field, &style, r.w, r.h);
     c.blit(r.x as u32, r.y as u32, r.w, r.h, &img);
-    let mut acc = 0.0;
-    for l in &study.model.links[..study.model.n() - 1] {
-        acc += l.length;
-        let (_, py) = r.to_px(0.0, acc);
+    for &at in &m.joints {
+        let (_, py) = r.to_px(0.0, at);
         c.line(r.x, py, r.x + r.w as f32, py, 1.0, LIGHT_GREY);
     }
     draw_axes(

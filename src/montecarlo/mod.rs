@@ -1,0 +1,36 @@
+//! Monte Carlo force studies: thousands of disturbed rollouts, each disturbance run **paired** without and with
+//! optimisation of s (and per inverse if asked), on the GPU ([`crate::gpu::rollout`]) or on the f64 path
+//! ([`crate::sim`], rayon across rollouts).
+//!
+//! **Determinism.** Disturbance k is drawn from its own ChaCha8 stream (seed, stream k), in a fixed order (free
+//! joints — redrawn until the target is reachable — branch, link, position, magnitude, direction, onset,
+//! duration), so it does not depend on the batch size, on resuming, or on how a study is split into shards.
+//! Rollout index = (k · inverses + i) · 2 + optimised.
+//!
+//! **Faults.** A diverging rollout is flagged (time and reason) and the rest of its batch goes on. Batches of
+//! disturbances are written atomically into `DIR.partial/batches/` as they finish; a killed run leaves them
+//! there and `--resume` computes only the missing ones, giving the same outputs as an uninterrupted run.
+//!
+//! Modules, one concern each: [`config`] (the study file and its distributions), [`study`] (the resolved study
+//! and its disturbances), [`table`] (the rows and their one column table), [`batch`] (running a batch on the
+//! GPU or the f64 path), [`summary`] (quantiles, pairs, the ratio's histogram and map, `summary.json`),
+//! [`output`] (the output directory and the figures), [`resume`] (resumable runs) and [`shard`] (shards and
+//! merging them).
+
+pub mod batch;
+pub mod config;
+pub mod output;
+pub mod resume;
+pub mod shard;
+pub mod study;
+pub mod summary;
+pub mod table;
+
+pub use batch::{run_batch, Exec, SavedTrajectory};
+pub use config::{BranchChoice, Dist, ForceDist, InitialDist, QFree, StudyConfig};
+pub use output::{figures, report, run_and_report, write_outputs, RunRecord};
+pub use resume::run_study;
+pub use shard::{merge, shard_range};
+pub use study::{Disturbance, Study};
+pub use summary::{pairs, quantiles, summary, RatioHistogram, StudySummary, RATIO_BINS};
+pub use table::{columns, read_rows, rows_csv, rows_npy, Row};

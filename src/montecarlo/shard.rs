@@ -1,0 +1,101 @@
+//! Splitting a study into shards (disjoint ranges of disturbances, run anywhere) and merging their output
+//! directories into the outputs of one unsplit run.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+
+use super::batch::SavedTrajectory;
+use super::config::StudyConfig;
+use super::output::write_outputs;
+use super::study::Study;
+use super::table::{read_rows, Row};
+
+/// The disturbances of shard i of n (all of them without a shard).
+pub fn shard_range(total: usize, shard: Option<(usize, usize)>) -> std::ops::Range<usize> {
+    match shard {
+        Some((i, n)) => (i * total / n)..((i + 1) * total / n),
+        None => 0..total,
+    }
+}
+
+/// The rows and saved trajectories of shard directories, checked to be shards of the study in `cfg_text`.
+fn read_shards(
+    dirs: &[PathBuf],
+    cfg_text: &str,
+    n: usize,
+) -> anyhow::Result<(Vec<Row>, Vec<SavedTrajectory>)> {
+    let mut rows = Vec::new();
+    let mut saved = Vec::new();
+    for d in dirs {
+        let t = std::fs::read_to_string(d.join("config.toml"))
+            .with_context(|| format!("{}: no config.toml", d.display()))?;
+        if t != cfg_text {
+            bail!(
+                "merge: {} is a shard of a different study (config.toml differs)",
+                d.display()
+            );
+        }
+        rows.extend(read_rows(&d.join("rollouts.csv"), n)?);
+        let tdir = d.join("trajectories");
+        if tdir.exists() {
+            for e in std::fs::read_dir(&tdir)? {
+                let e = e?;
+                saved.push((
+                    e.file_name().to_string_lossy().into_owned(),
+                    std::fs::read_to_string(e.path())?,
+                ));
+            }
+        }
+    }
+    rows.sort_by_key(|r| r.index);
+    saved.sort();
+    Ok((rows, saved))
+}
+
+/// Checks that sorted rows hold every rollout of the study exactly once.
+fn check_complete(study: &Study, rows: &[Row]) -> anyhow::Result<()> {
+    let ks: Vec<usize> = rows
+        .iter()
+        .map(|r| r.disturbance)
+        .collect::<BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let expect = study.cfg.rollouts;
+    if ks.len() != expect || ks.first() != Some(&0) || ks.last() != Some(&(expect - 1)) {
+        bail!(
+            "merge: the shards hold {} of the study's {expect} disturbances",
+            ks.len()
+        );
+    }
+    if rows.windows(2).any(|w| w[0].index == w[1].index) {
+        bail!("merge: some rollouts appear in more than one shard");
+    }
+    if rows.len() != expect * study.variants(0).len() {
+        bail!(
+            "merge: {} rollouts, {} expected",
+            rows.len(),
+            expect * study.variants(0).len()
+        );
+    }
+    Ok(())
+}
+
+/// Combines shard directories into the outputs of one unsplit run.
+pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> anyhow::Result<()> {
+    if dirs.is_empty() {
+        bail!("merge: give the shard directories");
+    }
+    let cfg_text = std::fs::read_to_string(dirs[0].join("config.toml"))
+        .with_context(|| format!("{}: no config.toml", dirs[0].display()))?;
+    let cfg: StudyConfig =
+        toml::from_str(&cfg_text).with_context(|| format!("{}/config.toml", dirs[0].display()))?;
+    let study = Study::new(cfg)?;
+    let (rows, saved) = read_shards(dirs, &cfg_text, study.model.n())?;
+    check_complete(&study, &rows)?;
+    let dir = crate::sweep::AtomicDir::create(out, force)?;
+    write_outputs(dir.path(), &study, &rows, &saved, None)?;
+    dir.commit()?;
+    Ok(())
+}

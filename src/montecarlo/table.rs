@@ -1,0 +1,377 @@
+//! The rollouts table: [`Row`], one rollout's outcome, and the one column table ([`Col`], in the order of
+//! [`table`]) that drives the writer of `rollouts.csv`, the writer of `rollouts.npy` and the reader of the CSV
+//! (resumed batches, merged shards).
+
+use std::path::Path;
+
+use anyhow::{bail, Context};
+
+use super::study::{Disturbance, Study};
+use crate::model::Model;
+
+/// One rollout's outcome: the row of `rollouts.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    pub index: usize,
+    pub disturbance: usize,
+    pub inverse: String,
+    pub optimised: bool,
+    pub link: usize,
+    pub dist: f64,
+    pub fx: f64,
+    pub fy: f64,
+    pub magnitude: f64,
+    pub direction_deg: f64,
+    pub onset: f64,
+    pub off: f64,
+    pub q0: Vec<f64>,
+    pub max_e: f64,
+    pub t_max_e: f64,
+    pub rms_e: f64,
+    pub final_e: f64,
+    /// ‖e‖ and s at the force's onset, the k_g step, the force's end and the end.
+    pub e_at: [f64; 4],
+    pub s_at: [f64; 4],
+    pub diverged: bool,
+    pub diverged_t: f64,
+    pub reason: String,
+}
+
+impl Row {
+    /// A row of an n-link arm with every field unset (NaN, 0, empty).
+    fn blank(n: usize) -> Row {
+        Row {
+            index: 0,
+            disturbance: 0,
+            inverse: String::new(),
+            optimised: false,
+            link: 0,
+            dist: f64::NAN,
+            fx: f64::NAN,
+            fy: f64::NAN,
+            magnitude: f64::NAN,
+            direction_deg: f64::NAN,
+            onset: f64::NAN,
+            off: f64::NAN,
+            q0: vec![f64::NAN; n],
+            max_e: f64::NAN,
+            t_max_e: f64::NAN,
+            rms_e: f64::NAN,
+            final_e: f64::NAN,
+            e_at: [f64::NAN; 4],
+            s_at: [f64::NAN; 4],
+            diverged: false,
+            diverged_t: f64::NAN,
+            reason: String::new(),
+        }
+    }
+
+    /// The row of a rollout of disturbance `d` before it has run (its outcome NaN).
+    pub fn base(study: &Study, d: &Disturbance, index: usize, inv: usize, optimised: bool) -> Row {
+        Row {
+            index,
+            disturbance: d.k,
+            inverse: study.cfg.inverses[inv].as_str().into(),
+            optimised,
+            link: d.at.link + 1,
+            dist: d.at.dist,
+            fx: d.force.x,
+            fy: d.force.y,
+            magnitude: d.magnitude,
+            direction_deg: d.direction_deg,
+            onset: d.onset,
+            off: d.off.unwrap_or(f64::NAN),
+            q0: d.q0.clone(),
+            ..Row::blank(0)
+        }
+    }
+
+    /// Distance of A_F from the base along the arm (m).
+    pub fn arc(&self, model: &Model) -> f64 {
+        model.links[..self.link - 1]
+            .iter()
+            .map(|l| l.length)
+            .sum::<f64>()
+            + self.dist
+    }
+}
+
+/// One column of the rollouts table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Col {
+    Index,
+    Disturbance,
+    Inverse,
+    Optimised,
+    Link,
+    Dist,
+    Fx,
+    Fy,
+    Magnitude,
+    DirectionDeg,
+    Onset,
+    Off,
+    /// q0 of joint i (from 0).
+    Q0(usize),
+    MaxE,
+    TMaxE,
+    RmsE,
+    FinalE,
+    /// ‖e‖ and s at instant j of [`AT`].
+    EAt(usize),
+    SAt(usize),
+    Diverged,
+    DivergedT,
+    Reason,
+}
+
+/// The instants of `Row::e_at` and `Row::s_at`, as the column names spell them.
+pub const AT: [&str; 4] = ["onset", "kg", "off", "end"];
+
+/// The columns of the table of an n-link arm, in order.
+pub fn table(n: usize) -> Vec<Col> {
+    use Col::*;
+    let mut c = vec![
+        Index,
+        Disturbance,
+        Inverse,
+        Optimised,
+        Link,
+        Dist,
+        Fx,
+        Fy,
+        Magnitude,
+        DirectionDeg,
+        Onset,
+        Off,
+    ];
+    c.extend((0..n).map(Q0));
+    c.extend([MaxE, TMaxE, RmsE, FinalE]);
+    c.extend((0..AT.len()).map(EAt));
+    c.extend((0..AT.len()).map(SAt));
+    c.extend([Diverged, DivergedT, Reason]);
+    c
+}
+
+/// A cell's value, typed as the CSV writes it.
+enum Cell<'a> {
+    Int(usize),
+    Flag(bool),
+    Num(f64),
+    /// The inverse's name (0 pinv, 1 dyn in the `.npy`).
+    Inverse(&'a str),
+    /// Free text (commas become semicolons in the CSV; not in the `.npy`).
+    Text(&'a str),
+}
+
+impl Cell<'_> {
+    fn csv(&self) -> String {
+        match *self {
+            Cell::Int(v) => v.to_string(),
+            Cell::Flag(b) => (b as u8).to_string(),
+            Cell::Num(v) => format!("{v}"),
+            Cell::Inverse(s) => s.to_string(),
+            Cell::Text(s) => s.replace(',', ";"),
+        }
+    }
+
+    fn npy(&self) -> Option<f64> {
+        match *self {
+            Cell::Int(v) => Some(v as f64),
+            Cell::Flag(b) => Some(b as u8 as f64),
+            Cell::Num(v) => Some(v),
+            Cell::Inverse(s) => Some(if s == "dyn" { 1.0 } else { 0.0 }),
+            Cell::Text(_) => None,
+        }
+    }
+}
+
+impl Col {
+    pub fn name(self) -> String {
+        use Col::*;
+        match self {
+            Index => "index".into(),
+            Disturbance => "disturbance".into(),
+            Inverse => "inverse".into(),
+            Optimised => "optimised".into(),
+            Link => "link".into(),
+            Dist => "dist".into(),
+            Fx => "fx".into(),
+            Fy => "fy".into(),
+            Magnitude => "magnitude".into(),
+            DirectionDeg => "direction_deg".into(),
+            Onset => "onset".into(),
+            Off => "off".into(),
+            Q0(i) => format!("q0_{}", i + 1),
+            MaxE => "max_e".into(),
+            TMaxE => "t_max_e".into(),
+            RmsE => "rms_e".into(),
+            FinalE => "final_e".into(),
+            EAt(j) => format!("e_{}", AT[j]),
+            SAt(j) => format!("s_{}", AT[j]),
+            Diverged => "diverged".into(),
+            DivergedT => "diverged_t".into(),
+            Reason => "reason".into(),
+        }
+    }
+
+    fn get(self, r: &Row) -> Cell<'_> {
+        use Col::*;
+        match self {
+            Index => Cell::Int(r.index),
+            Disturbance => Cell::Int(r.disturbance),
+            Inverse => Cell::Inverse(&r.inverse),
+            Optimised => Cell::Flag(r.optimised),
+            Link => Cell::Int(r.link),
+            Diverged => Cell::Flag(r.diverged),
+            Reason => Cell::Text(&r.reason),
+            _ => Cell::Num(self.num(r)),
+        }
+    }
+
+    /// The value of a number column.
+    fn num(self, r: &Row) -> f64 {
+        use Col::*;
+        match self {
+            Dist => r.dist,
+            Fx => r.fx,
+            Fy => r.fy,
+            Magnitude => r.magnitude,
+            DirectionDeg => r.direction_deg,
+            Onset => r.onset,
+            Off => r.off,
+            Q0(i) => r.q0[i],
+            MaxE => r.max_e,
+            TMaxE => r.t_max_e,
+            RmsE => r.rms_e,
+            FinalE => r.final_e,
+            EAt(j) => r.e_at[j],
+            SAt(j) => r.s_at[j],
+            DivergedT => r.diverged_t,
+            Index | Disturbance | Inverse | Optimised | Link | Diverged | Reason => {
+                unreachable!("{self:?} is not a number column")
+            }
+        }
+    }
+
+    /// The field of a number column, to set.
+    fn num_mut(self, r: &mut Row) -> &mut f64 {
+        use Col::*;
+        match self {
+            Dist => &mut r.dist,
+            Fx => &mut r.fx,
+            Fy => &mut r.fy,
+            Magnitude => &mut r.magnitude,
+            DirectionDeg => &mut r.direction_deg,
+            Onset => &mut r.onset,
+            Off => &mut r.off,
+            Q0(i) => &mut r.q0[i],
+            MaxE => &mut r.max_e,
+            TMaxE => &mut r.t_max_e,
+            RmsE => &mut r.rms_e,
+            FinalE => &mut r.final_e,
+            EAt(j) => &mut r.e_at[j],
+            SAt(j) => &mut r.s_at[j],
+            DivergedT => &mut r.diverged_t,
+            Index | Disturbance | Inverse | Optimised | Link | Diverged | Reason => {
+                unreachable!("{self:?} is not a number column")
+            }
+        }
+    }
+
+    /// Sets this column of `r` from its CSV text.
+    fn set(self, r: &mut Row, text: &str) -> anyhow::Result<()> {
+        use Col::*;
+        match self {
+            Index => r.index = text.parse()?,
+            Disturbance => r.disturbance = text.parse()?,
+            Inverse => r.inverse = text.to_string(),
+            Optimised => r.optimised = text == "1",
+            Link => r.link = text.parse()?,
+            Diverged => r.diverged = text == "1",
+            Reason => r.reason = text.to_string(),
+            _ => *self.num_mut(r) = text.parse()?,
+        }
+        Ok(())
+    }
+}
+
+/// Column names of `rollouts.csv` for an n-link arm.
+pub fn columns(n: usize) -> Vec<String> {
+    table(n).into_iter().map(Col::name).collect()
+}
+
+fn csv_line(cols: &[Col], r: &Row) -> String {
+    cols.iter()
+        .map(|c| c.get(r).csv())
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+fn parse_line(cols: &[Col], line: &str, n: usize) -> anyhow::Result<Row> {
+    let f: Vec<&str> = line.split(',').collect();
+    if f.len() != cols.len() {
+        bail!("{} fields, {} expected", f.len(), cols.len());
+    }
+    let mut r = Row::blank(n);
+    for (i, (c, text)) in cols.iter().zip(&f).enumerate() {
+        c.set(&mut r, text)
+            .with_context(|| format!("field {i}: {text:?}"))?;
+    }
+    Ok(r)
+}
+
+/// The CSV text of rows (with its header).
+pub fn rows_csv(rows: &[Row], n: usize) -> String {
+    let cols = table(n);
+    let mut s = columns(n).join(",");
+    s.push('\n');
+    for r in rows {
+        s += &csv_line(&cols, r);
+        s.push('\n');
+    }
+    s
+}
+
+/// Reads a CSV written by [`rows_csv`].
+pub fn read_rows(path: &Path, n: usize) -> anyhow::Result<Vec<Row>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default();
+    if header != columns(n).join(",") {
+        bail!(
+            "{}: not a rollouts table of this study (its header differs)",
+            path.display()
+        );
+    }
+    let cols = table(n);
+    lines
+        .enumerate()
+        .map(|(i, l)| {
+            parse_line(&cols, l, n).with_context(|| format!("{} line {}", path.display(), i + 2))
+        })
+        .collect()
+}
+
+/// The numeric table as a 2-D f64 `.npy` (the columns of the CSV but `inverse` (0 pinv, 1 dyn) and `reason`).
+pub fn rows_npy(rows: &[Row]) -> anyhow::Result<Vec<u8>> {
+    let cols = table(rows.first().map_or(0, |r| r.q0.len()));
+    let mut data = Vec::new();
+    for r in rows {
+        data.extend(cols.iter().filter_map(|c| c.get(r).npy()));
+    }
+    let width = cols.len() - 1;
+    let mut buf = std::io::Cursor::new(Vec::new());
+    {
+        use npyz::WriterBuilder;
+        let mut w = npyz::WriteOptions::new()
+            .default_dtype()
+            .shape(&[rows.len() as u64, width as u64])
+            .writer(&mut buf)
+            .begin_nd()?;
+        w.extend(data)?;
+        w.finish()?;
+    }
+    Ok(buf.into_inner())
+}
