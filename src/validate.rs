@@ -438,10 +438,10 @@ pub struct RolloutReport {
     pub pass: bool,
 }
 
-/// GPU rollouts against the f64 path: `count` disturbances of a study that exercises both inverses, the force's
-/// onset and end and a k_g step, each run without and with optimisation.
-pub fn rollouts(gpu: &Gpu, seed: u64, count: usize) -> anyhow::Result<RolloutReport> {
-    use crate::montecarlo::{run_batch, Dist, Exec, Study, StudyConfig};
+/// The study of [`rollouts`]: `count` disturbances that exercise both inverses, the force's onset and end and a
+/// k_g step.
+fn rollout_study(seed: u64, count: usize) -> crate::montecarlo::StudyConfig {
+    use crate::montecarlo::{Dist, StudyConfig};
     let mut cfg = StudyConfig {
         rollouts: count,
         seed,
@@ -456,17 +456,34 @@ pub fn rollouts(gpu: &Gpu, seed: u64, count: usize) -> anyhow::Result<RolloutRep
     cfg.force.duration = Some(Dist::Uniform {
         uniform: [0.5, 1.2],
     });
-    let study = Study::new(cfg)?;
+    cfg
+}
+
+/// GPU rollouts against the f64 path: `count` disturbances of a study that exercises both inverses, the force's
+/// onset and end and a k_g step, each run without and with optimisation. Both paths form ∇S analytically; the
+/// f64 path also runs with the GPU's step of the derivative of ∇S along q̇, to find the sensitive rollouts.
+pub fn rollouts(gpu: &Gpu, seed: u64, count: usize) -> anyhow::Result<RolloutReport> {
+    use crate::cpu::control::Gradient;
+    use crate::montecarlo::{run_batch, Exec, Study};
+    let cfg = rollout_study(seed, count);
+    let mut alt_cfg = cfg.clone();
+    alt_cfg.controller.gradient = Gradient::from_step(crate::gpu::rollout::GRAD_STEP_F32 as f64);
+    alt_cfg.controller.hess_step = crate::gpu::rollout::HESS_STEP_F32 as f64;
+    let (study, alt) = (Study::new(cfg)?, Study::new(alt_cfg)?);
     let ks: Vec<usize> = (0..count).collect();
     let hidden = indicatif::ProgressBar::hidden();
     let (g, _) = run_batch(&study, &ks, &Exec::new(&study, Some(gpu))?, &hidden)?;
     let (c, _) = run_batch(&study, &ks, &Exec::Cpu, &hidden)?;
-    let mut alt = study.clone();
-    alt.cd_steps = (
-        crate::gpu::rollout::GRAD_STEP_F32 as f64,
-        crate::gpu::rollout::HESS_STEP_F32 as f64,
-    );
     let (c2, _) = run_batch(&alt, &ks, &Exec::Cpu, &hidden)?;
+    Ok(compare_rollouts(&g, &c, &c2))
+}
+
+/// The report of GPU rows `g` against f64 rows `c` (and `c2`, the f64 rows with the GPU's step of φ̇).
+fn compare_rollouts(
+    g: &[crate::montecarlo::Row],
+    c: &[crate::montecarlo::Row],
+    c2: &[crate::montecarlo::Row],
+) -> RolloutReport {
     let tol = |v: f64| ROLLOUT_REL * v.abs() + ROLLOUT_ABS;
     let mut rep = RolloutReport {
         rollouts: g.len(),
@@ -484,7 +501,7 @@ pub fn rollouts(gpu: &Gpu, seed: u64, count: usize) -> anyhow::Result<RolloutRep
             .collect(),
         pass: true,
     };
-    for ((a, b), b2) in g.iter().zip(&c).zip(&c2) {
+    for ((a, b), b2) in g.iter().zip(c).zip(c2) {
         let (va, vb, vb2) = (rollout_values(a), rollout_values(b), rollout_values(b2));
         let both_nan = |x: f64, y: f64| x.is_nan() && y.is_nan();
         let sensitive = vb
@@ -521,5 +538,5 @@ pub fn rollouts(gpu: &Gpu, seed: u64, count: usize) -> anyhow::Result<RolloutRep
     rep.pass = rep.diverged_mismatches == 0
         && rep.compared * 2 >= rep.rollouts
         && rep.quantities.iter().all(|q| q.max_ratio <= 1.0);
-    Ok(rep)
+    rep
 }

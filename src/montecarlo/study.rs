@@ -33,9 +33,6 @@ pub struct Study {
     pub model: Model,
     /// The template simulation of each inverse (its force, q0 and gains are replaced per rollout).
     pub templates: Vec<Sim>,
-    /// ∇S step (0: analytic) and the step of its derivative along q̇ on the f64 path (the defaults of
-    /// `crate::cpu::control`; validation also runs the GPU's).
-    pub cd_steps: (f64, f64),
 }
 
 /// Draws of the free joints before a study gives up on reaching the trajectory's start.
@@ -56,10 +53,6 @@ impl Study {
             cfg,
             model,
             templates,
-            cd_steps: (
-                crate::cpu::control::GRAD_STEP,
-                crate::cpu::control::HESS_STEP,
-            ),
         };
         study.disturbance(0)?;
         Ok(study)
@@ -185,17 +178,15 @@ impl Study {
             .collect()
     }
 
-    /// The f64 simulation of one rollout.
+    /// The f64 simulation of one rollout, with the study's controller (as `simulate` runs it: ∇S analytic
+    /// unless `cfg.controller.gradient` says otherwise).
     pub fn sim(&self, d: &Disturbance, inv: usize, optimised: bool) -> anyhow::Result<Sim> {
-        let mut sim = Sim::new(&Self::sim_config(
+        Sim::new(&Self::sim_config(
             &self.cfg,
             self.cfg.inverses[inv],
             &d.q0,
             Some(d),
             optimised,
-        ))?;
-        sim.controller.gradient = crate::cpu::control::Gradient::from_step(self.cd_steps.0);
-        sim.controller.hess_step = self.cd_steps.1;
-        Ok(sim)
+        ))
     }
 }

@@ -1,5 +1,5 @@
 //! Figures of Monte Carlo studies, drawn with the CPU renderer (so a merged study's PNGs equal an unsplit one's)
-//! from plain data the study computes (`crate::montecarlo` owns the numbers; this module only draws them): the
+//! from plain data the study computes (the Monte Carlo module owns the numbers; this module only draws them): the
 //! histogram of the improvement ratio and the map of its median over force direction × position along the body.
 
 use super::canvas::{Canvas, HAlign, VAlign, BLACK, BLUE, GREY, LIGHT_GREY, RED};

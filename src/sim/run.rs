@@ -35,8 +35,8 @@ pub struct Sample {
     pub q: Vec<f64>,
 }
 
-/// Why a run stopped early. The f64 path knows the details; the GPU kernel reports only a code
-/// ([`crate::gpu::rollout::reason`] maps it here), so the details are optional.
+/// Why a run stopped early. The f64 path knows the details; the GPU rollout kernel reports only a code (its
+/// host side maps the codes here), so the details are optional.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Divergence {
     /// q or q̇ stopped being finite (GPU code 1).
