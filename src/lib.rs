@@ -11,6 +11,7 @@ pub mod model;
 pub mod montecarlo;
 pub mod render;
 pub mod sim;
+pub mod store;
 pub mod sweep;
 pub mod util;
 pub mod validate;

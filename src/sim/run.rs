@@ -155,7 +155,7 @@ impl Log {
         for sw in sim.switches.iter().filter(|s| s.step == k) {
             self.samples.push(sample(sw.t, sw.what.clone()));
         }
-        if k % self.every == 0 || last {
+        if k.is_multiple_of(self.every) || last {
             self.rows.push(Row {
                 t,
                 q: q.to_vec(),
