@@ -13,7 +13,7 @@
 //!
 //! Modules, one concern each: [`config`] (the study file and its distributions), [`study`] (the resolved study
 //! and its disturbances), [`table`] (the rows and their one column table), [`batch`] (running a batch on the
-//! GPU or the f64 path), [`summary`] (quantiles, pairs, the ratio's histogram and map, `summary.json`),
+//! GPU or the f64 path), [`summary`](mod@summary) (quantiles, pairs, the ratio's histogram and map, `summary.json`),
 //! [`output`] (the output directory and the figures), [`resume`] (resumable runs) and [`shard`] (shards and
 //! merging them).
 

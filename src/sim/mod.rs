@@ -9,6 +9,10 @@
 //! - **samples**: the state at each switch time, before the switch acts (the start of that step), and at the end;
 //! - the run **diverges** — and stops, keeping what it has — when J becomes singular (σ_min/σ_max < 10⁻¹⁰), H stops
 //!   being positive definite, a state stops being finite, or a joint speed exceeds [`MAX_SPEED`].
+//!
+//! Modules, one concern each: [`config`] (SimConfig, its parts, the presets, the TOML layout), [`trajectory`]
+//! (the held point and the trapezoidal line), [`system`] (the resolved [`Sim`]), [`run`](mod@run) (the ZOH RK4
+//! loop, the logged rows and samples, [`Divergence`]) and [`csv`](mod@csv) (`trajectory.csv`).
 
 pub mod config;
 pub mod csv;
