@@ -7,7 +7,7 @@ use super::index::{qfmt, Entry, Numbers};
 
 /// Figs. 11–13: `paper-hold` into `hold/` and `paper-line` into `line/`.
 pub fn simulations(root: &Path, gpu: Option<&crate::gpu::Gpu>) -> anyhow::Result<Vec<Entry>> {
-    use crate::cli::simulate::{write_pair, write_run};
+    use crate::store::sim::{write_pair, write_run};
     use crate::sim::SimConfig;
     let hold = root.join("hold");
     std::fs::create_dir(&hold)?;

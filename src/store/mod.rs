@@ -1,9 +1,13 @@
-//! Writing output directories: the layer above the drivers (`sweep`, `sim`, `montecarlo`) and the pictures
-//! (`render`) that puts their results into files — the engine a run uses (GPU kernel or f64 reference), the
-//! device recorded beside every output, a sweep's directory ([`sweep`]) and the text form of an evaluation
-//! ([`eval`]).
+//! Writing output directories: the layer above the drivers (`sweep`, `sim`, `montecarlo`), the GPU kernels and
+//! the pictures (`render`) that puts their results into files (a store may run a sweep to draw a figure).
+//!
+//! - [`sweep`]: a sweep's directory; [`sweep_engine`] picks the engine a run uses (GPU kernel or f64 reference)
+//!   and [`device`] names the device recorded beside every output;
+//! - [`sim`]: the output directories of closed-loop runs (`simulate`, and Figs. 11–13 of `paper`);
+//! - [`eval`]: the text form of an evaluation.
 
 pub mod eval;
+pub mod sim;
 pub mod sweep;
 
 use crate::gpu::sweep::SweepKernel;
