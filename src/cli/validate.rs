@@ -3,7 +3,7 @@
 use clap::Args;
 
 use crate::gpu::{Gpu, GpuOptions};
-use crate::validate::{run, BOUNDARY_MARGIN, SINGULAR_MARGIN};
+use crate::validate::run;
 
 #[derive(Debug, Args)]
 pub struct Validate {
@@ -41,68 +41,9 @@ impl Validate {
                 serde_json::to_string_pretty(&serde_json::json!({"sweep": rep, "rollouts": roll}))?
             );
         } else {
-            println!(
-                "validate: sweep kernel on {} vs f64 reference, {} arms, seed {}",
-                rep.adapter, rep.arms, rep.seed
-            );
-            println!(
-                "compared {} cell-branches; excluded {} within {BOUNDARY_MARGIN:e} of the boundary of 𝒜 (|c| > 1 − margin) \
-                 and {} near-singular (σmin/σmax(J) < {SINGULAR_MARGIN}); {} outside 𝒜",
-                rep.compared, rep.excluded_boundary, rep.excluded_singular, rep.outside
-            );
-            println!(
-                "{:<12} {:>10} {:>10} {:>9} {:>9} {:>7}  worst (error/tolerance) at",
-                "quantity", "relative", "normwise", "err/tol", "tolerance", "result"
-            );
-            for q in &rep.quantities {
-                let at = q
-                    .worst
-                    .as_ref()
-                    .map(|w| {
-                        format!(
-                            "arm {} (n={}), {}, point {}, cell {:?}: gpu {:.7e} f64 {:.7e}",
-                            w.arm, w.n, w.branch, w.point, w.cell, w.gpu, w.reference
-                        )
-                    })
-                    .unwrap_or_default();
-                println!(
-                    "{:<12} {:>10.3e} {:>10.3e} {:>9.3} {:>9.0e} {:>7}  {at}",
-                    q.quantity,
-                    q.max_error,
-                    q.max_normwise,
-                    q.max_ratio,
-                    q.tolerance,
-                    if q.pass { "pass" } else { "FAIL" }
-                );
-            }
-            println!(
-                "validity mismatches away from the boundary: {}; non-finite values at compared cells: {}",
-                rep.validity_mismatches, rep.nonfinite
-            );
-            println!("sweep: {}", if rep.pass { "PASS" } else { "FAIL" });
+            print!("{}", crate::validate::report::sweep_text(&rep));
             if let Some(r) = &roll {
-                println!(
-                    "\nrollouts: {} GPU rollouts vs the f64 path; {} compared, {} excluded as sensitive (their f64 \
-                     statistics move by more than the tolerance when only the finite-difference step of the \
-                     derivative of ∇s along q̇ changes), \
-                     {} diverged-flag mismatches",
-                    r.rollouts, r.compared, r.excluded_sensitive, r.diverged_mismatches
-                );
-                println!(
-                    "tolerance |GPU − f64| ≤ {:.0e}·|f64| + {:.0e}",
-                    crate::validate::ROLLOUT_REL,
-                    crate::validate::ROLLOUT_ABS
-                );
-                for q in &r.quantities {
-                    println!(
-                        "{:<10} err/tol {:>8.3}  max relative {:>10.3e}  {}",
-                        q.quantity,
-                        q.max_ratio,
-                        q.max_rel,
-                        if q.max_ratio <= 1.0 { "pass" } else { "FAIL" }
-                    );
-                }
-                println!("rollouts: {}", if r.pass { "PASS" } else { "FAIL" });
+                print!("{}", crate::validate::report::rollouts_text(r));
             }
         }
         if roll.as_ref().is_some_and(|r| !r.pass) {

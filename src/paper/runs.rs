@@ -7,8 +7,8 @@ use super::index::{qfmt, Entry, Numbers};
 
 /// Figs. 11–13: `paper-hold` into `hold/` and `paper-line` into `line/`.
 pub fn simulations(root: &Path, gpu: Option<&crate::gpu::Gpu>) -> anyhow::Result<Vec<Entry>> {
-    use crate::store::sim::{write_pair, write_run};
     use crate::sim::SimConfig;
+    use crate::store::sim::{write_pair, write_run};
     let hold = root.join("hold");
     std::fs::create_dir(&hold)?;
     let h = write_run(&SimConfig::paper_hold(), &hold, 1, gpu, true)?;

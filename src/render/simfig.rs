@@ -45,6 +45,25 @@ pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas
         HAlign::Center,
         VAlign::Middle,
     );
+    time_plots(&mut c, sim, res);
+    snapshots(&mut c, sim, res);
+    if let Some(d) = &res.diverged {
+        c.text(
+            &format!("DIVERGED at t = {} s: {}", fmt_num(d.t), d.reason),
+            550.0,
+            46.0,
+            14.0,
+            RED,
+            HAlign::Center,
+            VAlign::Middle,
+        );
+    }
+    c.footnote(note);
+    c
+}
+
+/// The two time plots of Fig. 11, ‖e‖(t) above s(t), with the switch times marked and named.
+fn time_plots(c: &mut Canvas, sim: &Sim, res: &SimResult) {
     let t: Vec<f64> = res.rows.iter().map(|r| r.t).collect();
     let e: Vec<f64> = res.rows.iter().map(|r| r.e_norm).collect();
     let s: Vec<f64> = res.rows.iter().map(|r| r.s).collect();
@@ -64,20 +83,14 @@ pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas
             y_range: (0.0, if ymax > 0.0 { ymax } else { 1.0 }),
         };
         let xlabel = if k == 1 { "t (s)" } else { "" };
-        draw_lines(
-            &mut c,
-            &r,
-            &[Series {
-                x: &t,
-                y,
-                color,
-                label,
-                dots: false,
-            }],
-            None,
-            &vl,
-            (xlabel, label),
-        );
+        let series = Series {
+            x: &t,
+            y,
+            color,
+            label,
+            dots: false,
+        };
+        draw_lines(c, &r, &[series], None, &vl, (xlabel, label));
         for sw in &sim.switches {
             let (px, _) = r.to_px(sw.t, r.y_range.1);
             c.text(
@@ -91,7 +104,10 @@ pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas
             );
         }
     }
-    // snapshots: at every switch (before it acts) and at the end
+}
+
+/// The arm snapshots of Fig. 11: at every switch (before it acts) and at the end, with ‖e‖ and s there.
+fn snapshots(c: &mut Canvas, sim: &Sim, res: &SimResult) {
     let mut snaps: Vec<(f64, String)> = res
         .samples
         .iter()
@@ -112,12 +128,13 @@ pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas
             260.0,
             &arm_extent(&sim.model, &q, &style),
         );
-        draw_arm(&mut c, &v, &sim.model, &q, &style);
+        draw_arm(c, &v, &sim.model, &q, &style);
         let e_norm = sample.map_or(f64::NAN, |s| s.e_norm);
         let s_val = sample.map_or(f64::NAN, |s| s.s);
+        let x = w * i as f32 + w / 2.0;
         c.text(
             label,
-            w * i as f32 + w / 2.0,
+            x,
             566.0,
             13.0,
             BLACK,
@@ -126,7 +143,7 @@ pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas
         );
         c.text(
             &format!("‖e‖ = {}  s = {}", fmt_num(e_norm), fmt_num(s_val)),
-            w * i as f32 + w / 2.0,
+            x,
             858.0,
             13.0,
             BLACK,
@@ -134,19 +151,6 @@ pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas
             VAlign::Baseline,
         );
     }
-    if let Some(d) = &res.diverged {
-        c.text(
-            &format!("DIVERGED at t = {} s: {}", fmt_num(d.t), d.reason),
-            550.0,
-            46.0,
-            14.0,
-            RED,
-            HAlign::Center,
-            VAlign::Middle,
-        );
-    }
-    c.footnote(note);
-    c
 }
 
 /// Fig. 12: the path (q1(t), q2(t)) over the map of s (4-link arm, hold trajectory), with the switch states marked.

@@ -17,8 +17,8 @@ use crate::render::heatmap::{Field, Renderer};
 use crate::render::simfig::{pair_runs_figure, path_figure, run_figure};
 use crate::sim::{csv, run, InverseName, Sim, SimConfig, SimResult, Trajectory};
 use crate::sweep::{collect_field, SweepSpec};
-use crate::util::AtomicDir;
 use crate::util::write_atomic;
+use crate::util::AtomicDir;
 
 /// The outcome of one written run.
 pub struct Written {

@@ -1,0 +1,147 @@
+//! GPU-vs-f64 validation of the rollout kernel: a study that exercises both inverses, the force's onset and end
+//! and a k_g step, run on the GPU and on the f64 path, its statistics compared per rollout.
+
+use serde::Serialize;
+
+use crate::gpu::Gpu;
+
+/// Tolerance of a rollout statistic: |GPU − f64| ≤ [`ROLLOUT_REL`]·|f64| + [`ROLLOUT_ABS`].
+pub const ROLLOUT_REL: f64 = 2e-3;
+pub const ROLLOUT_ABS: f64 = 1e-5;
+
+/// The compared statistics of a rollout.
+pub const ROLLOUT_QUANTITIES: [&str; 8] = [
+    "max_e", "rms_e", "final_e", "e_onset", "e_kg", "e_off", "s_kg", "s_end",
+];
+
+fn rollout_values(r: &crate::montecarlo::Row) -> [f64; 8] {
+    [
+        r.max_e, r.rms_e, r.final_e, r.e_at[0], r.e_at[1], r.e_at[2], r.s_at[1], r.s_at[3],
+    ]
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RolloutQuantity {
+    pub quantity: &'static str,
+    /// Largest |GPU − f64| / tolerance over the compared rollouts.
+    pub max_ratio: f64,
+    /// Largest relative difference.
+    pub max_rel: f64,
+    pub worst_rollout: Option<usize>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RolloutReport {
+    pub rollouts: usize,
+    pub compared: usize,
+    /// Rollouts whose f64 statistics move by more than the tolerance when only the finite-difference step of the
+    /// derivative of ∇S along q̇ changes (from the f64 path's to the GPU's): they sit at a bifurcation of the
+    /// null-space flow, where any rounding picks the branch.
+    pub excluded_sensitive: usize,
+    pub diverged_mismatches: usize,
+    pub quantities: Vec<RolloutQuantity>,
+    pub pass: bool,
+}
+
+/// The study of [`rollouts`]: `count` disturbances that exercise both inverses, the force's onset and end and a
+/// k_g step.
+fn rollout_study(seed: u64, count: usize) -> crate::montecarlo::StudyConfig {
+    use crate::montecarlo::{Dist, StudyConfig};
+    let mut cfg = StudyConfig {
+        rollouts: count,
+        seed,
+        duration: 2.0,
+        kg_on: 0.5,
+        inverses: vec![crate::sim::InverseName::Pinv, crate::sim::InverseName::Dyn],
+        ..Default::default()
+    };
+    cfg.force.onset = Dist::Uniform {
+        uniform: [0.1, 0.4],
+    };
+    cfg.force.duration = Some(Dist::Uniform {
+        uniform: [0.5, 1.2],
+    });
+    cfg
+}
+
+/// GPU rollouts against the f64 path: `count` disturbances of a study that exercises both inverses, the force's
+/// onset and end and a k_g step, each run without and with optimisation. Both paths form ∇S analytically; the
+/// f64 path also runs with the GPU's step of the derivative of ∇S along q̇, to find the sensitive rollouts.
+pub fn rollouts(gpu: &Gpu, seed: u64, count: usize) -> anyhow::Result<RolloutReport> {
+    use crate::cpu::control::Gradient;
+    use crate::montecarlo::{run_batch, Exec, Study};
+    let cfg = rollout_study(seed, count);
+    let mut alt_cfg = cfg.clone();
+    alt_cfg.controller.gradient = Gradient::from_step(crate::gpu::rollout::GRAD_STEP_F32 as f64);
+    alt_cfg.controller.hess_step = crate::gpu::rollout::HESS_STEP_F32 as f64;
+    let (study, alt) = (Study::new(cfg)?, Study::new(alt_cfg)?);
+    let ks: Vec<usize> = (0..count).collect();
+    let hidden = indicatif::ProgressBar::hidden();
+    let (g, _) = run_batch(&study, &ks, &Exec::new(&study, Some(gpu))?, &hidden)?;
+    let (c, _) = run_batch(&study, &ks, &Exec::Cpu, &hidden)?;
+    let (c2, _) = run_batch(&alt, &ks, &Exec::Cpu, &hidden)?;
+    Ok(compare_rollouts(&g, &c, &c2))
+}
+
+/// The report of GPU rows `g` against f64 rows `c` (and `c2`, the f64 rows with the GPU's step of φ̇).
+fn compare_rollouts(
+    g: &[crate::montecarlo::Row],
+    c: &[crate::montecarlo::Row],
+    c2: &[crate::montecarlo::Row],
+) -> RolloutReport {
+    let tol = |v: f64| ROLLOUT_REL * v.abs() + ROLLOUT_ABS;
+    let mut rep = RolloutReport {
+        rollouts: g.len(),
+        compared: 0,
+        excluded_sensitive: 0,
+        diverged_mismatches: 0,
+        quantities: ROLLOUT_QUANTITIES
+            .iter()
+            .map(|q| RolloutQuantity {
+                quantity: q,
+                max_ratio: 0.0,
+                max_rel: 0.0,
+                worst_rollout: None,
+            })
+            .collect(),
+        pass: true,
+    };
+    for ((a, b), b2) in g.iter().zip(c).zip(c2) {
+        let (va, vb, vb2) = (rollout_values(a), rollout_values(b), rollout_values(b2));
+        let both_nan = |x: f64, y: f64| x.is_nan() && y.is_nan();
+        let sensitive = vb
+            .iter()
+            .zip(&vb2)
+            .any(|(x, y)| !both_nan(*x, *y) && ((x - y).abs() > tol(*x) || (x - y).is_nan()));
+        if sensitive {
+            rep.excluded_sensitive += 1;
+            continue;
+        }
+        if a.diverged != b.diverged {
+            rep.diverged_mismatches += 1;
+            continue;
+        }
+        rep.compared += 1;
+        for (k, q) in rep.quantities.iter_mut().enumerate() {
+            let (x, y) = (va[k], vb[k]);
+            if both_nan(x, y) {
+                continue;
+            }
+            let d = (x - y).abs();
+            let ratio = if d.is_nan() {
+                f64::INFINITY
+            } else {
+                d / tol(y)
+            };
+            if ratio > q.max_ratio {
+                q.max_ratio = ratio;
+                q.worst_rollout = Some(a.index);
+            }
+            q.max_rel = q.max_rel.max(d / y.abs().max(1e-300));
+        }
+    }
+    rep.pass = rep.diverged_mismatches == 0
+        && rep.compared * 2 >= rep.rollouts
+        && rep.quantities.iter().all(|q| q.max_ratio <= 1.0);
+    rep
+}
