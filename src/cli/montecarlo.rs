@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::Args;
 
-use crate::gpu::GpuOptions;
 use crate::montecarlo::{merge, run_and_report, Study, StudyConfig};
 
 #[derive(Debug, Args)]
@@ -32,13 +31,9 @@ pub struct MonteCarlo {
     /// Replace an existing output (or discard an interrupted one).
     #[arg(long)]
     pub force: bool,
-    /// Run on the f64 reference path (rayon across rollouts).
-    #[arg(long)]
-    pub cpu: bool,
-    #[arg(long, conflicts_with = "cpu")]
-    pub gpu: bool,
+    /// `--cpu`: the f64 reference path (and the CPU renderer); `--gpu`: fail without a GPU adapter.
     #[command(flatten)]
-    pub gpu_opts: GpuOptions,
+    pub device: super::DeviceArgs,
 }
 
 pub fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
@@ -81,7 +76,7 @@ impl MonteCarlo {
     pub fn run(self) -> anyhow::Result<()> {
         let study = self.study()?;
         let shard = self.shard.as_deref().map(parse_shard).transpose()?;
-        let gpu = super::open_gpu(self.cpu, self.gpu, &self.gpu_opts)?;
+        let gpu = self.device.open()?;
         let out = self
             .out
             .clone()

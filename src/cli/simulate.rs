@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::Args;
 
-use crate::gpu::GpuOptions;
 use crate::sim::{InverseName, Sim, SimConfig};
 use crate::store::sim::write_runs;
 
@@ -33,13 +32,9 @@ pub struct Simulate {
     /// Skip the PNGs.
     #[arg(long)]
     pub no_png: bool,
-    /// Draw the s map of Fig. 12 with the f64 path and the CPU renderer.
-    #[arg(long)]
-    pub cpu: bool,
-    #[arg(long, conflicts_with = "cpu")]
-    pub gpu: bool,
+    /// `--cpu`: the f64 reference path (and the CPU renderer); `--gpu`: fail without a GPU adapter.
     #[command(flatten)]
-    pub gpu_opts: GpuOptions,
+    pub device: super::DeviceArgs,
 }
 
 impl Simulate {
@@ -81,7 +76,7 @@ impl Simulate {
         let gpu = if self.no_png {
             None
         } else {
-            super::open_gpu(self.cpu, self.gpu, &self.gpu_opts)?
+            self.device.open()?
         };
         let out = self
             .out
