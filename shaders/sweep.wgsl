@@ -2,21 +2,17 @@
 // of the last two joints, for several force points in one pass. f32.
 //
 // Port of crate::cpu::{ik, kinematics, dynamics::inertia, inverse, measures}; the mathematics and the equation
-// numbers are documented there. The host prepends shaders/arm.wgsl (H, Cholesky, solves, σ_max, atan2). Keep the structs in sync with src/gpu/sweep.rs (GpuAxis, GpuLink, GpuPoint,
-// GpuSweepParams); tests/gpu_layout.rs checks them against naga's layouter.
+// numbers are documented there. The host prepends the generated constants (N, WG, MAX_LINKS, MAX_AXES: see
+// src/gpu/sweep.rs, `specialise`) and shaders/arm.wgsl (kinematics, H, Cholesky, solves, J and X = H⁻¹Jᵀ, the
+// Gram and force sums, the f32 singular rule, σ_max, atan2). Keep the structs in sync with src/gpu/sweep.rs
+// (GpuAxis, GpuLink, GpuPoint, GpuSweepParams); tests/gpu_layout.rs checks them against naga's layouter.
 //
 // Output (one f32 array, field-major over the chunk's cells, crate::sweep::Layout): first the measures, field
 // (b·points + k)·5 + [ψ⁺, ψ̄, ψ_F⁺, ψ_F̄, s] for branch b (0 = plus, 1 = minus) and point k; then, only when
 // `write_aux` is set, the auxiliary fields 10·points + 3b + [valid (1/0), q_{n−1}, q_n]. Cells outside 𝒜 get
 // NaN in every field but `valid`. Where J (or J H⁻¹ Jᵀ) is singular in f32, ψ and ψ_F are +inf; s is finite.
 
-// The host replaces this line to specialise the kernel for an n-link arm (src/gpu/sweep.rs, `specialise`).
-const N: u32 = 4u;
 const NF: u32 = N - 2u;      // free joints q1…q_{n−2}
-const NP1: u32 = N + 1u;     // joint positions p_0…p_n
-const MAX_AXES: u32 = 14u;
-const MAX_LINKS: u32 = 16u;
-const WG: u32 = 64u;
 
 struct Axis {
     lo: f32,
@@ -89,7 +85,7 @@ fn grid_value(k: u32, i: u32) -> f32 {
     return a.lo + f32(i) * a.step;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let cell = gid.x + gid.y * nwg.x * WG;
     let cells = P.chunk_cells;
@@ -111,16 +107,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         qf[k] = grid_value(k, sum % count);
     }
 
-    // forward kinematics of the free part (crate::cpu::kinematics), into the scratch p and e of arm.wgsl
+    // forward kinematics of the free part (arm.wgsl), into the scratch p and e: e(θ_k) by composing the
+    // rotations of the joints (trig only on arguments in [−π, π])
     p[0] = vec2<f32>(0.0, 0.0);
-    // e(θ_k) by composing the rotations of the joints (trig only on arguments in [−π, π])
     var dir = vec2<f32>(1.0, 0.0);
     for (var k = 0u; k < NF; k++) {
-        let cq = cos(qf[k]);
-        let sq = sin(qf[k]);
-        dir = vec2<f32>(dir.x * cq - dir.y * sq, dir.x * sq + dir.y * cq);
-        e[k] = dir;
-        p[k + 1u] = p[k] + P.links[k].length * e[k];
+        dir = kinematics_joint(k, dir, vec2<f32>(cos(qf[k]), sin(qf[k])));
     }
     // direction of link n−2 (the x axis for a 2-link arm)
     var e_base = vec2<f32>(1.0, 0.0);
@@ -168,92 +160,39 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             sb = (lb * sin_qn) / dist;
         }
         let e1 = vec2<f32>(rhat.x * cb + rhat.y * sb, rhat.y * cb - rhat.x * sb);      // e(θ_{n−1})
-        let e2 = vec2<f32>(e1.x * cos_qn - e1.y * sin_qn, e1.x * sin_qn + e1.y * cos_qn); // e(θ_n)
+        let e2 = rot(e1, vec2<f32>(cos_qn, sin_qn));                                      // e(θ_n)
         e[N - 2u] = e1;
         e[N - 1u] = e2;
         p[N - 1u] = base + la * e1;
         p[N] = p[N - 1u] + lb * e2;
-        let x = p[N];
 
-        // H and its Cholesky factor (arm.wgsl)
+        // H and its Cholesky factor, J, X = H⁻¹ Jᵀ, G = J Jᵀ, M = J H⁻¹ Jᵀ and the f32 singular rule (arm.wgsl)
         let h_ok = inertia();
-        // J (crate::cpu::kinematics::jacobian): column j = ẑ × (x − p_j); X = H⁻¹ Jᵀ (two right-hand sides)
-        var j0: array<f32, N>;
-        var j1: array<f32, N>;
-        var g00 = 0.0;
-        var g01 = 0.0;
-        var g11 = 0.0;
-        for (var k = 0u; k < N; k++) {
-            let col = perp(x - p[k]);
-            j0[k] = col.x;
-            j1[k] = col.y;
-            g00 += col.x * col.x;
-            g01 += col.x * col.y;
-            g11 += col.y * col.y;
-        }
-        let x0 = solve(j0);
-        let x1 = solve(j1);
-        // M = J H⁻¹ Jᵀ (symmetric); G = J Jᵀ
-        var m00 = 0.0;
-        var m01 = 0.0;
-        var m11 = 0.0;
-        for (var k = 0u; k < N; k++) {
-            m00 += j0[k] * x0[k];
-            m01 += j0[k] * x1[k];
-            m11 += j1[k] * x1[k];
-        }
-        let g_det = g00 * g11 - g01 * g01;
-        let m_det = m00 * m11 - m01 * m01;
-        // f32 singularity rule: (σ_min/σ_max)² of J below 1e-12 relative, i.e. det(G) ≤ 1e-12 tr(G)²
-        let singular = !(g_det > 1e-12 * (g00 + g11) * (g00 + g11)) || !(m_det > 0.0) || !h_ok;
+        let jx = jac_x();
+        let gr = gram(jx);
+        let singular = singular_f32(gr) || !h_ok;
 
         if (P.write_aux != 0u) {
             out[fa * cells + cell] = 1.0;
             out[(fa + 1u) * cells + cell] = atan2_acc(e_base.x * e1.y - e_base.y * e1.x, dot(e_base, e1));
-            out[(fa + 2u) * cells + cell] = sgn * atan2_acc(s_abs, cc);
+            out[(fa + 2u) * cells + cell] = sgn * acos_acc(cc);
         }
 
         for (var pi = 0u; pi < P.n_points; pi++) {
             let pt = points[pi];
-            // r_A = p_link + d e_link, written without indexing the arrays by a run-time value (which would
-            // force them out of registers)
-            var rA = vec2<f32>(0.0, 0.0);
-            for (var k = 0u; k < N; k++) {
-                let w = select(select(0.0, pt.dist, k == pt.link), P.links[k].length, k < pt.link);
-                rA += w * e[k];
-            }
-            // K = J_F X (so J H⁻¹ J_Fᵀ = Kᵀ) and A = J J_Fᵀ, over the columns k ≤ link (eq. 8)
-            var k00 = 0.0;
-            var k01 = 0.0;
-            var k10 = 0.0;
-            var k11 = 0.0;
-            var a00 = 0.0;
-            var a01 = 0.0;
-            var a10 = 0.0;
-            var a11 = 0.0;
-            for (var k = 0u; k < N; k++) {
-                let on = select(0.0, 1.0, k <= pt.link);
-                let col = on * perp(rA - p[k]);
-                k00 += col.x * x0[k];
-                k01 += col.x * x1[k];
-                k10 += col.y * x0[k];
-                k11 += col.y * x1[k];
-                a00 += j0[k] * col.x;
-                a01 += j0[k] * col.y;
-                a10 += j1[k] * col.x;
-                a11 += j1[k] * col.y;
-            }
+            // K = J_F X (so J H⁻¹ J_Fᵀ = Kᵀ) and A = J J_Fᵀ for r_A = p_link + d e_link (arm.wgsl)
+            let fs = force_sums(body_point(pt.link, pt.dist), pt.link, jx);
             // static maps: J⁺ᵀ J_Fᵀ = G⁻¹ A, J̄ᵀ J_Fᵀ = M⁻¹ Kᵀ (eqs. 10, 26, 28)
-            let ig = 1.0 / g_det;
-            let sp00 = (g11 * a00 - g01 * a10) * ig;
-            let sp01 = (g11 * a01 - g01 * a11) * ig;
-            let sp10 = (g00 * a10 - g01 * a00) * ig;
-            let sp11 = (g00 * a11 - g01 * a01) * ig;
-            let im = 1.0 / m_det;
-            let sd00 = (m11 * k00 - m01 * k01) * im;
-            let sd01 = (m11 * k10 - m01 * k11) * im;
-            let sd10 = (m00 * k01 - m01 * k00) * im;
-            let sd11 = (m00 * k11 - m01 * k10) * im;
+            let ig = 1.0 / gr.g_det;
+            let sp00 = (gr.g11 * fs.a00 - gr.g01 * fs.a10) * ig;
+            let sp01 = (gr.g11 * fs.a01 - gr.g01 * fs.a11) * ig;
+            let sp10 = (gr.g00 * fs.a10 - gr.g01 * fs.a00) * ig;
+            let sp11 = (gr.g00 * fs.a11 - gr.g01 * fs.a01) * ig;
+            let im = 1.0 / gr.m_det;
+            let sd00 = (gr.m11 * fs.k00 - gr.m01 * fs.k01) * im;
+            let sd01 = (gr.m11 * fs.k10 - gr.m01 * fs.k11) * im;
+            let sd10 = (gr.m00 * fs.k01 - gr.m01 * fs.k00) * im;
+            let sd11 = (gr.m00 * fs.k11 - gr.m01 * fs.k10) * im;
             let fd = P.force_dir;
             var psi_p = sigma_max(sp00, sp01, sp10, sp11);
             var psi_d = sigma_max(sd00, sd01, sd10, sd11);
@@ -265,7 +204,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 pf_p = inf();
                 pf_d = inf();
             }
-            let s = sigma_max(k00, k01, k10, k11);
+            let s = sigma_max(fs.k00, fs.k01, fs.k10, fs.k11);
             let fb = (br * P.n_points + pi) * 5u;
             out[fb * cells + cell] = psi_p;
             out[(fb + 1u) * cells + cell] = psi_d;

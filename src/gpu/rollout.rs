@@ -3,7 +3,8 @@
 //! The mathematics lives in [`crate::cpu::control`] and [`crate::sim`].
 //!
 //! Keep the `Gpu*` structs in sync with `Params`, `RolloutIn` and `RolloutState` in shaders/rollout.wgsl
-//! (tests/gpu_layout.rs).
+//! (tests/gpu_layout.rs). The limits, flag and divergence codes are written into the WGSL from the constants
+//! here ([`specialise`]).
 
 use anyhow::{bail, Context};
 use bytemuck::{Pod, Zeroable};
@@ -14,17 +15,42 @@ use super::Gpu;
 use crate::sim::{Sim, Trajectory};
 
 pub const SHADER: &str = include_str!("../../shaders/rollout.wgsl");
-pub const MAX_LINKS: usize = 16;
+pub const MAX_LINKS: usize = super::MAX_LINKS;
+/// Most optimised points (`MAX_POINTS` in the WGSL).
 pub const MAX_POINTS: usize = 8;
-/// ∇S is analytic in the kernel as on the f64 path (0 marks it, like `Controller::grad_step`); the derivative of
-/// ∇S along q̇ is a central difference whose f32 step is larger than the f64 path's 1e-4, which would drown in
-/// rounding.
+/// ∇S is analytic in the kernel as on the f64 path (0 marks it, like `Controller::grad_step`, for the f64 twin
+/// that `forcesweep validate` runs); the derivative of ∇S along q̇ is a central difference whose f32 step is
+/// larger than the f64 path's 1e-4, which would drown in rounding.
 pub const GRAD_STEP_F32: f32 = 0.0;
 pub const HESS_STEP_F32: f32 = 1e-2;
 
+/// Bits of `GpuRolloutIn::flags` (`FLAG_*` in the WGSL).
 pub const FLAG_DYN: u32 = 1;
 pub const FLAG_PHI_DOT_ZERO: u32 = 2;
 pub const FLAG_COMP_FRICTION: u32 = 4;
+
+/// The kernel's codes in `GpuRolloutState::diverged` for why a rollout stopped early (`DIV_*` in the WGSL;
+/// 0 = it did not).
+pub const DIV_NONFINITE: u32 = 1;
+pub const DIV_SINGULAR: u32 = 2;
+pub const DIV_INERTIA: u32 = 3;
+pub const DIV_SPEED: u32 = 4;
+
+/// `GpuRolloutIn::traj_slot` of a rollout whose trajectory is not saved (`NO_TRAJ_SLOT` in the WGSL).
+pub const NO_TRAJ_SLOT: u32 = u32::MAX;
+
+/// The constants [`specialise`] writes into the kernel.
+pub const WGSL_CONSTANTS: [super::WgslConst; 9] = [
+    ("MAX_POINTS", MAX_POINTS as u32),
+    ("FLAG_DYN", FLAG_DYN),
+    ("FLAG_PHI_DOT_ZERO", FLAG_PHI_DOT_ZERO),
+    ("FLAG_COMP_FRICTION", FLAG_COMP_FRICTION),
+    ("DIV_NONFINITE", DIV_NONFINITE),
+    ("DIV_SINGULAR", DIV_SINGULAR),
+    ("DIV_INERTIA", DIV_INERTIA),
+    ("DIV_SPEED", DIV_SPEED),
+    ("NO_TRAJ_SLOT", NO_TRAJ_SLOT),
+];
 
 /// Keep in sync with `struct Params` in shaders/rollout.wgsl.
 #[repr(C)]
@@ -35,7 +61,6 @@ pub struct GpuRolloutParams {
     pub step_count: u32,
     pub total_steps: u32,
     pub dt: f32,
-    pub grad_h: f32,
     pub hess_h: f32,
     pub gravity: f32,
     pub payload: f32,
@@ -46,20 +71,21 @@ pub struct GpuRolloutParams {
     pub speed_limit: f32,
     pub _pad0: u32,
     pub _pad1: u32,
+    pub _pad2: u32,
     pub kp: [f32; 4],
     pub traj: [[f32; 4]; 3],
-    pub kn: [[f32; 4]; 4],
-    pub kk: [[f32; 4]; 4],
-    pub friction: [[f32; 4]; 4],
-    pub links: [[f32; 4]; 16],
-    pub points: [[f32; 4]; 8],
+    pub kn: [[f32; 4]; MAX_LINKS / 4],
+    pub kk: [[f32; 4]; MAX_LINKS / 4],
+    pub friction: [[f32; 4]; MAX_LINKS / 4],
+    pub links: [[f32; 4]; MAX_LINKS],
+    pub points: [[f32; 4]; MAX_POINTS],
 }
 
 /// Keep in sync with `struct RolloutIn` in shaders/rollout.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct GpuRolloutIn {
-    pub q0: [f32; 16],
+    pub q0: [f32; MAX_LINKS],
     pub fx: f32,
     pub fy: f32,
     pub link: u32,
@@ -78,8 +104,8 @@ pub struct GpuRolloutIn {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct GpuRolloutState {
-    pub q_fix: [i32; 16],
-    pub qd: [f32; 16],
+    pub q_fix: [i32; MAX_LINKS],
+    pub qd: [f32; MAX_LINKS],
     pub step: u32,
     pub diverged: u32,
     pub div_step: u32,
@@ -103,9 +129,36 @@ pub fn reason(code: u32) -> &'static str {
     }
 }
 
-/// The specialised shader text for an n-link arm.
+/// The specialised shader text for an n-link arm, with [`WGSL_CONSTANTS`].
 pub fn specialise(n: usize) -> String {
-    super::kernel_source(SHADER, n)
+    super::kernel_source(SHADER, n, &WGSL_CONSTANTS)
+}
+
+/// The task reference as the kernels read it (arm.wgsl's `reference`): the kind (0 hold, 1 line) and
+/// [from.x, from.y, dir.x, dir.y], [length, start, accel, vpeak], [t_acc, t_cruise, 0, 0].
+pub fn trajectory_params(trajectory: &Trajectory) -> (u32, [[f32; 4]; 3]) {
+    let mut traj = [[0.0; 4]; 3];
+    match *trajectory {
+        Trajectory::Hold(x) => {
+            traj[0] = [x.x as f32, x.y as f32, 0.0, 0.0];
+            (0, traj)
+        }
+        Trajectory::Line {
+            from,
+            dir,
+            length,
+            start,
+            accel,
+            vpeak,
+            t_acc,
+            t_cruise,
+        } => {
+            traj[0] = [from.x as f32, from.y as f32, dir.x as f32, dir.y as f32];
+            traj[1] = [length as f32, start as f32, accel as f32, vpeak as f32];
+            traj[2] = [t_acc as f32, t_cruise as f32, 0.0, 0.0];
+            (1, traj)
+        }
+    }
 }
 
 /// The parameters shared by every rollout of a batch, from a template simulation.
@@ -136,7 +189,6 @@ pub fn params(
     p.rollouts = rollouts as u32;
     p.total_steps = sim.steps as u32;
     p.dt = sim.dt as f32;
-    p.grad_h = GRAD_STEP_F32;
     p.hess_h = HESS_STEP_F32;
     p.gravity = m.gravity as f32;
     p.payload = m.payload as f32;
@@ -145,27 +197,7 @@ pub fn params(
     p.traj_len = traj_len as u32;
     p.speed_limit = crate::sim::MAX_SPEED as f32;
     p.kp = [c.kp.x as f32, c.kp.y as f32, c.kv.x as f32, c.kv.y as f32];
-    match sim.trajectory {
-        Trajectory::Hold(x) => {
-            p.traj_kind = 0;
-            p.traj[0] = [x.x as f32, x.y as f32, 0.0, 0.0];
-        }
-        Trajectory::Line {
-            from,
-            dir,
-            length,
-            start,
-            accel,
-            vpeak,
-            t_acc,
-            t_cruise,
-        } => {
-            p.traj_kind = 1;
-            p.traj[0] = [from.x as f32, from.y as f32, dir.x as f32, dir.y as f32];
-            p.traj[1] = [length as f32, start as f32, accel as f32, vpeak as f32];
-            p.traj[2] = [t_acc as f32, t_cruise as f32, 0.0, 0.0];
-        }
-    }
+    (p.traj_kind, p.traj) = trajectory_params(&sim.trajectory);
     for k in 0..n {
         p.kn[k / 4][k % 4] = c.kn[k] as f32;
         p.kk[k / 4][k % 4] = c.k[k] as f32;
@@ -279,7 +311,7 @@ impl<'g> RolloutKernel<'g> {
                 ],
             })
         })?;
-        let groups = (n as u32).div_ceil(64);
+        let groups = (n as u32).div_ceil(super::WORKGROUP);
         let gx = groups.min(dev.limits().max_compute_workgroups_per_dimension);
         let gy = groups.div_ceil(gx);
         // each dispatch advances every rollout STEPS_PER_DISPATCH steps; the one that reaches the last step also

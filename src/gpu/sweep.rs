@@ -13,11 +13,11 @@ use crate::sweep::{Layout, SweepSpec};
 
 /// The kernel source, specialised per arm by [`specialise`].
 pub const SHADER: &str = include_str!("../../shaders/sweep.wgsl");
-/// Most free axes (n − 2) and links the kernel's parameter block holds.
+/// Most free axes (n − 2) and links the kernel's parameter block holds (`MAX_AXES`, `MAX_LINKS` in the WGSL).
 pub const MAX_AXES: usize = 14;
-pub const MAX_LINKS: usize = 16;
-/// Invocations per workgroup (`@workgroup_size` in the shader).
-pub const WORKGROUP: u32 = 64;
+pub const MAX_LINKS: usize = super::MAX_LINKS;
+/// Invocations per workgroup (`@workgroup_size(WG)` in the shader).
+pub const WORKGROUP: u32 = super::WORKGROUP;
 /// Upper bound on one chunk's output buffer, to keep memory bounded on any device.
 const MAX_CHUNK_BYTES: u64 = 256 << 20;
 
@@ -74,9 +74,9 @@ pub struct GpuSweepParams {
     pub links: [GpuLink; MAX_LINKS],
 }
 
-/// The shader text for an n-link arm.
+/// The shader text for an n-link arm, with the constants it shares with this file.
 pub fn specialise(n: usize) -> String {
-    super::kernel_source(SHADER, n)
+    super::kernel_source(SHADER, n, &[("MAX_AXES", MAX_AXES as u32)])
 }
 
 /// The compiled kernel for one arm size plus its buffers, sized for chunks of up to `max_chunk` cells and reused
