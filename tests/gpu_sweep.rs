@@ -30,7 +30,6 @@ fn paper_spec(count: usize, points: Vec<BodyPoint>) -> SweepSpec {
     }
 }
 
-#[test]
 fn kernel_matches_the_f64_reference_on_random_arms() {
     let Some(gpu) = common::gpu() else { return };
     let rep = forcesweep::validate::run(&gpu, 7, 12, 2048).unwrap();
@@ -85,7 +84,6 @@ fn same(a: &SweepResult, b: &SweepResult) {
     }
 }
 
-#[test]
 fn chunking_the_counting_pass_and_reruns_change_nothing() {
     let Some(gpu) = common::gpu() else { return };
     let m = Model::paper();
@@ -114,7 +112,6 @@ fn chunking_the_counting_pass_and_reruns_change_nothing() {
     assert!(st.within_1_2_min().unwrap() > 10 && st.within_1_2_min().unwrap() < st.valid);
 }
 
-#[test]
 fn gpu_and_f64_sweeps_find_the_same_minima() {
     let Some(gpu) = common::gpu() else { return };
     let m = Model::paper();
@@ -145,3 +142,12 @@ fn gpu_and_f64_sweeps_find_the_same_minima() {
         }
     }
 }
+
+common::test_main!(
+    cpu: [],
+    gpu: [
+        kernel_matches_the_f64_reference_on_random_arms,
+        chunking_the_counting_pass_and_reruns_change_nothing,
+        gpu_and_f64_sweeps_find_the_same_minima,
+    ],
+);

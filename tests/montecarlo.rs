@@ -61,7 +61,6 @@ fn engine() -> Vec<&'static str> {
     }
 }
 
-#[test]
 fn gpu_rollouts_agree_with_the_f64_path() {
     let Some(gpu) = common::gpu() else { return };
     let rep = forcesweep::validate::rollouts(&gpu, 3, 16).unwrap();
@@ -85,7 +84,6 @@ fn gpu_rollouts_agree_with_the_f64_path() {
     assert!(rep.pass, "GPU vs f64 rollouts: {table:?}");
 }
 
-#[test]
 fn batches_shards_and_merge_give_the_same_bytes() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
@@ -146,7 +144,6 @@ fn batches_shards_and_merge_give_the_same_bytes() {
     assert!(err.contains("disturbances"), "{err}");
 }
 
-#[test]
 fn an_interrupted_study_resumes_to_the_same_result() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
@@ -181,7 +178,6 @@ fn an_interrupted_study_resumes_to_the_same_result() {
     assert!(!t.join("cut.partial").exists());
 }
 
-#[test]
 fn diverging_rollouts_are_flagged_and_the_rest_of_the_batch_survives() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
@@ -226,7 +222,6 @@ fn diverging_rollouts_are_flagged_and_the_rest_of_the_batch_survives() {
     }
 }
 
-#[test]
 fn outputs_and_bad_input() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
@@ -313,3 +308,15 @@ fn outputs_and_bad_input() {
     assert_eq!(code, 1);
     assert!(err.contains("--shard"), "{err}");
 }
+
+common::test_main!(
+    cpu: [
+        batches_shards_and_merge_give_the_same_bytes,
+        an_interrupted_study_resumes_to_the_same_result,
+        diverging_rollouts_are_flagged_and_the_rest_of_the_batch_survives,
+        outputs_and_bad_input,
+    ],
+    gpu: [
+        gpu_rollouts_agree_with_the_f64_path,
+    ],
+);

@@ -60,7 +60,6 @@ fn cell_of(f: &Field, w: u32, h: u32, px: u32, py: u32) -> (usize, usize) {
     )
 }
 
-#[test]
 fn mask_colours_are_outside_every_colormap_and_cover_exactly_the_nan_cells() {
     for cm in [Colormap::Viridis, Colormap::Magma, Colormap::Cividis] {
         for c in cm.table() {
@@ -95,7 +94,6 @@ fn mask_colours_are_outside_every_colormap_and_cover_exactly_the_nan_cells() {
     assert!(masked > 1000, "the hole is drawn ({masked} pixels)");
 }
 
-#[test]
 fn colorbar_runs_monotonically_through_the_colormap() {
     for scale in [Scale::Linear, Scale::Log] {
         let st = HeatStyle {
@@ -132,7 +130,6 @@ fn colorbar_runs_monotonically_through_the_colormap() {
     }
 }
 
-#[test]
 fn contours_lie_where_the_field_crosses_the_level() {
     // f = i: the level 10.5 lies halfway between the centres of cells 10 and 11, at u = 11/ni
     let (ni, nj) = (32, 8);
@@ -170,7 +167,6 @@ fn contours_lie_where_the_field_crosses_the_level() {
     }
 }
 
-#[test]
 fn the_marker_sits_on_the_argmin_cell() {
     let f = bowl(60, 60, 17, 41);
     let (i0, j0) = (17usize, 41usize);
@@ -214,7 +210,6 @@ fn mean_abs_diff(a: &[u8], b: &[u8]) -> f64 {
         / a.len() as f64
 }
 
-#[test]
 fn reference_image_matches() {
     let f = bowl(48, 48, 30, 14);
     let panel = MapPanel {
@@ -256,7 +251,6 @@ fn reference_image_matches() {
     }
 }
 
-#[test]
 fn gpu_heatmap_matches_the_cpu_twin() {
     let Some(gpu) = common::gpu() else { return };
     let k = forcesweep::gpu::heatmap::HeatmapKernel::new(&gpu).unwrap();
@@ -274,3 +268,16 @@ fn gpu_heatmap_matches_the_cpu_twin() {
         );
     }
 }
+
+common::test_main!(
+    cpu: [
+        mask_colours_are_outside_every_colormap_and_cover_exactly_the_nan_cells,
+        colorbar_runs_monotonically_through_the_colormap,
+        contours_lie_where_the_field_crosses_the_level,
+        the_marker_sits_on_the_argmin_cell,
+        reference_image_matches,
+    ],
+    gpu: [
+        gpu_heatmap_matches_the_cpu_twin,
+    ],
+);
