@@ -1,5 +1,6 @@
-//! The `#[repr(C)]` mirrors in src/gpu/sweep.rs against the WGSL structs of shaders/sweep.wgsl, as naga lays
-//! them out: every member's offset, every struct's size and alignment, and the strides of the arrays.
+//! The `#[repr(C)]` mirrors in src/gpu/*.rs against the WGSL structs of shaders/*.wgsl, as naga lays them out:
+//! every member's offset, every struct's size and alignment, and the strides of the arrays; and the constants
+//! that the host writes into the kernels (crate::gpu::kernel_source) as naga reads them.
 
 use std::mem::{align_of, offset_of, size_of};
 
@@ -21,7 +22,7 @@ fn wgsl_struct(
             }
         }
     }
-    panic!("struct {name} not found in shaders/sweep.wgsl");
+    panic!("struct {name} not found in the module");
 }
 
 fn check(
@@ -190,5 +191,179 @@ fn every_specialisation_validates() {
         )
         .validate(&module)
         .unwrap_or_else(|e| panic!("n = {n}: {e:?}"));
+    }
+}
+
+#[test]
+fn stage_mirrors_match_naga_layout() {
+    use forcesweep::gpu::stages::{GpuStageIn, GpuStageOut, GpuStageParams};
+    macro_rules! members {
+        ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
+    }
+    let module = naga::front::wgsl::parse_str(&forcesweep::gpu::stages::specialise(4))
+        .expect("stages.wgsl parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    check(
+        &module,
+        &layouter,
+        "StageParams",
+        size_of::<GpuStageParams>(),
+        align_of::<GpuStageParams>(),
+        members!(GpuStageParams: stage, cases, _pad0, _pad1),
+    );
+    check(
+        &module,
+        &layouter,
+        "StageIn",
+        size_of::<GpuStageIn>(),
+        align_of::<GpuStageIn>(),
+        members!(GpuStageIn: links, q, qd, v, friction, traj, m, payload, gravity, point_link, point_dist, t,
+            traj_kind, _pad0, _pad1),
+    );
+    check(
+        &module,
+        &layouter,
+        "StageOut",
+        size_of::<GpuStageOut>(),
+        align_of::<GpuStageOut>(),
+        members!(GpuStageOut: small, p, j, x, h, l, vec, hv, ok, _pad0),
+    );
+    for n in 1..=MAX_LINKS {
+        let src = forcesweep::gpu::stages::specialise(n);
+        let module =
+            naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("stages n = {n}: {e}"));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("stages n = {n}: {e:?}"));
+    }
+}
+
+/// The value of the module-scope constant `name`, as naga evaluates it.
+fn wgsl_u32(module: &naga::Module, name: &str) -> Option<u32> {
+    let (_, c) = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))?;
+    match module.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::U32(v)) => Some(v),
+        ref other => panic!("const {name} is {other:?}, not a u32 literal"),
+    }
+}
+
+/// Every constant the host shares with a kernel is written into the WGSL from Rust (kernel_source), never in a
+/// .wgsl file: naga sees the Rust values, every compute entry point's workgroup is gpu::WORKGROUP, and a
+/// `.wgsl` file that declared one of these names itself, or wrote the workgroup size as a number, fails here.
+#[test]
+fn shared_constants_come_from_rust() {
+    use forcesweep::gpu::{self, rollout, stages, sweep};
+    let kernels: [(&str, &str, String, Vec<gpu::WgslConst>); 3] = [
+        (
+            "sweep",
+            sweep::SHADER,
+            sweep::specialise(5),
+            vec![("MAX_AXES", MAX_AXES as u32)],
+        ),
+        (
+            "rollout",
+            rollout::SHADER,
+            rollout::specialise(5),
+            rollout::WGSL_CONSTANTS.to_vec(),
+        ),
+        (
+            "stages",
+            stages::SHADER,
+            stages::specialise(5),
+            stages::wgsl_constants(),
+        ),
+    ];
+    for (name, file, src, own) in &kernels {
+        let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let shared = [
+            ("N", 5),
+            ("WG", gpu::WORKGROUP),
+            ("MAX_LINKS", gpu::MAX_LINKS as u32),
+        ];
+        for (c, v) in shared.iter().chain(own) {
+            assert_eq!(wgsl_u32(&module, c), Some(*v), "{name}: const {c}");
+            for text in [*file, gpu::ARM_PRELUDE] {
+                assert!(
+                    !text.contains(&format!("const {c}:"))
+                        && !text.contains(&format!("const {c} ")),
+                    "{name}: const {c} is declared in WGSL; it comes from Rust (kernel_source)"
+                );
+            }
+        }
+        let mut computes = 0;
+        for ep in &module.entry_points {
+            if ep.stage == naga::ShaderStage::Compute {
+                computes += 1;
+                assert_eq!(
+                    ep.workgroup_size,
+                    [gpu::WORKGROUP, 1, 1],
+                    "{name}: @workgroup_size of {}",
+                    ep.name
+                );
+            }
+        }
+        assert!(computes > 0, "{name}: no compute entry point");
+        for (at, _) in file.match_indices("@workgroup_size(") {
+            assert!(
+                file[at..].starts_with("@workgroup_size(WG)"),
+                "{name}: a workgroup size other than WG"
+            );
+        }
+    }
+    // the divergence codes the rollout kernel writes are the ones the host describes
+    let codes = [
+        rollout::DIV_NONFINITE,
+        rollout::DIV_SINGULAR,
+        rollout::DIV_INERTIA,
+        rollout::DIV_SPEED,
+    ];
+    for (i, &c) in codes.iter().enumerate() {
+        assert!(c != 0, "0 means that the rollout did not diverge");
+        assert!(!codes[..i].contains(&c), "divergence code {c} twice");
+        assert!(
+            !rollout::reason(c).is_empty(),
+            "divergence code {c} has no description in rollout::reason"
+        );
+    }
+    assert!(rollout::reason(0).is_empty());
+    // the heatmap (a render pipeline, not built by kernel_source): its contour levels are MAX_LEVELS floats
+    let module = naga::front::wgsl::parse_str(forcesweep::gpu::heatmap::SHADER).unwrap();
+    let levels = module
+        .types
+        .iter()
+        .find_map(|(_, t)| match &t.inner {
+            naga::TypeInner::Struct { members, .. } if t.name.as_deref() == Some("HeatParams") => {
+                members.iter().find(|m| m.name.as_deref() == Some("levels"))
+            }
+            _ => None,
+        })
+        .expect("HeatParams.levels");
+    match module.types[levels.ty].inner {
+        naga::TypeInner::Array {
+            size: naga::ArraySize::Constant(len),
+            base,
+            ..
+        } => {
+            assert!(matches!(
+                module.types[base].inner,
+                naga::TypeInner::Vector {
+                    size: naga::VectorSize::Quad,
+                    ..
+                }
+            ));
+            assert_eq!(
+                4 * len.get() as usize,
+                forcesweep::render::heatmap::MAX_LEVELS,
+                "HeatParams.levels holds MAX_LEVELS floats"
+            );
+        }
+        ref other => panic!("HeatParams.levels is {other:?}"),
     }
 }

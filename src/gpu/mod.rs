@@ -40,7 +40,7 @@ pub fn kernel_source(kernel: &str, n: usize, consts: &[WgslConst]) -> String {
 
 pub mod heatmap;
 pub mod rollout;
-
+pub mod stages;
 pub mod sweep;
 
 use anyhow::{bail, Context};
