@@ -127,7 +127,7 @@ fn gpu_inputs<'d>(
             if inv != ii {
                 continue;
             }
-            let mut q0 = [0f32; 16];
+            let mut q0 = [0f32; crate::gpu::MAX_LINKS];
             for (a, b) in q0.iter_mut().zip(&d.q0) {
                 *a = *b as f32;
             }
@@ -153,7 +153,11 @@ fn gpu_inputs<'d>(
                 kg: if o { study.cfg.kg as f32 } else { 0.0 },
                 kg_on: step_at(study.cfg.kg_on, dt) as u32,
                 flags,
-                traj_slot: if save { slots as u32 } else { u32::MAX },
+                traj_slot: if save {
+                    slots as u32
+                } else {
+                    crate::gpu::rollout::NO_TRAJ_SLOT
+                },
                 _pad0: 0,
                 _pad1: 0,
             });
