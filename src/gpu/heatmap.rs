@@ -160,20 +160,9 @@ impl<'g> HeatmapKernel<'g> {
                 usage,
             })
         });
-        self.gpu.checked("binding the heatmap buffers", || {
-            dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("heatmap"),
-                layout: &self.pipeline.get_bind_group_layout(0),
-                entries: &buffers
-                    .iter()
-                    .enumerate()
-                    .map(|(i, b)| wgpu::BindGroupEntry {
-                        binding: i as u32,
-                        resource: b.as_entire_binding(),
-                    })
-                    .collect::<Vec<_>>(),
-            })
-        })
+        let layout = self.pipeline.get_bind_group_layout(0);
+        let [p, f, l] = &buffers;
+        self.gpu.bind_buffers("heatmap", &layout, &[p, f, l])
     }
 
     /// Draws the plot into `tex` and copies it to `readback` (rows of `row` bytes); returns the submission.

@@ -233,6 +233,56 @@ impl Gpu {
         })
     }
 
+    /// A bind group of `buffers` at bindings 0, 1, … of group 0 of `pipeline_layout`; `what` names it in errors.
+    pub fn bind_buffers(
+        &self,
+        what: &str,
+        pipeline_layout: &wgpu::BindGroupLayout,
+        buffers: &[&wgpu::Buffer],
+    ) -> anyhow::Result<wgpu::BindGroup> {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        self.checked(&format!("binding the {what} buffers"), || {
+            self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(what),
+                layout: pipeline_layout,
+                entries: &entries,
+            })
+        })
+    }
+
+    /// An encoder holding one compute pass of `pipeline` over `invocations` invocations (in workgroups of
+    /// [`WORKGROUP`], laid out in x and y within the device's per-dimension limit).
+    pub fn dispatch(
+        &self,
+        label: &str,
+        pipeline: &wgpu::ComputePipeline,
+        bind: &wgpu::BindGroup,
+        invocations: u32,
+    ) -> wgpu::CommandEncoder {
+        let groups = invocations.div_ceil(WORKGROUP);
+        let gx = groups.min(self.device.limits().max_compute_workgroups_per_dimension);
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(label),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, bind, &[]);
+            pass.dispatch_workgroups(gx, groups.div_ceil(gx), 1);
+        }
+        enc
+    }
+
     /// Maps `slice` for reading once the submission `index` has finished; `what` names it in errors.
     pub fn map_read(
         &self,

@@ -287,53 +287,40 @@ impl<'g> RolloutKernel<'g> {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        let bind = gpu.checked("binding the rollout buffers", || {
-            dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("rollout"),
-                layout: &self.pipeline.get_bind_group_layout(0),
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: params_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: in_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: state_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: traj_buf.as_entire_binding(),
-                    },
-                ],
-            })
-        })?;
-        let groups = (n as u32).div_ceil(super::WORKGROUP);
-        let gx = groups.min(dev.limits().max_compute_workgroups_per_dimension);
-        let gy = groups.div_ceil(gx);
-        // each dispatch advances every rollout STEPS_PER_DISPATCH steps; the one that reaches the last step also
-        // evaluates the final state
+        let layout = self.pipeline.get_bind_group_layout(0);
+        let bind = gpu.bind_buffers(
+            "rollout",
+            &layout,
+            &[&params_buf, &in_buf, &state_buf, &traj_buf],
+        )?;
+        self.advance(&mut params, &params_buf, &bind, n, bar)?;
+        let states: Vec<GpuRolloutState> = read(gpu, &state_buf, state_bytes)?;
+        let traj: Vec<f32> = if slots > 0 {
+            read(gpu, &traj_buf, (traj_len * 4) as u64)?
+        } else {
+            Vec::new()
+        };
+        Ok((states, traj))
+    }
+
+    /// Dispatches until every rollout reached the last step: each dispatch advances all of them
+    /// [`STEPS_PER_DISPATCH`] steps, and the one that reaches the last step also evaluates the final state.
+    fn advance(
+        &self,
+        params: &mut GpuRolloutParams,
+        params_buf: &wgpu::Buffer,
+        bind: &wgpu::BindGroup,
+        n: usize,
+        bar: &ProgressBar,
+    ) -> anyhow::Result<()> {
+        let (gpu, dev) = (self.gpu, &self.gpu.device);
         let mut begin = 0u32;
         loop {
             params.step_begin = begin;
             params.step_count = STEPS_PER_DISPATCH;
             gpu.queue
-                .write_buffer(&params_buf, 0, bytemuck::bytes_of(&params));
-            let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("rollout"),
-            });
-            {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("rollout"),
-                    timestamp_writes: None,
-                });
-                pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &bind, &[]);
-                pass.dispatch_workgroups(gx, gy, 1);
-            }
+                .write_buffer(params_buf, 0, bytemuck::bytes_of(params));
+            let enc = gpu.dispatch("rollout", &self.pipeline, bind, n as u32);
             let idx = gpu.queue.submit([enc.finish()]);
             dev.poll(wgpu::PollType::Wait {
                 submission_index: Some(idx),
@@ -347,13 +334,7 @@ impl<'g> RolloutKernel<'g> {
                 break;
             }
         }
-        let states: Vec<GpuRolloutState> = read(gpu, &state_buf, state_bytes)?;
-        let traj: Vec<f32> = if slots > 0 {
-            read(gpu, &traj_buf, (traj_len * 4) as u64)?
-        } else {
-            Vec::new()
-        };
-        Ok((states, traj))
+        Ok(())
     }
 }
 

@@ -10,7 +10,7 @@ use anyhow::{bail, Context};
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
-use super::{Gpu, MAX_LINKS, WORKGROUP};
+use super::{Gpu, MAX_LINKS};
 
 pub const SHADER: &str = include_str!("../../shaders/stages.wgsl");
 
@@ -201,40 +201,9 @@ impl<'g> StageKernel<'g> {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let bind = gpu.checked("binding the stage buffers", || {
-            dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("stages"),
-                layout: &self.pipeline.get_bind_group_layout(0),
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: params_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: in_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: out_buf.as_entire_binding(),
-                    },
-                ],
-            })
-        })?;
-        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("stages"),
-        });
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("stages"),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &bind, &[]);
-            let groups = (cases.len() as u32).div_ceil(WORKGROUP);
-            let gx = groups.min(dev.limits().max_compute_workgroups_per_dimension);
-            pass.dispatch_workgroups(gx, groups.div_ceil(gx), 1);
-        }
+        let layout = self.pipeline.get_bind_group_layout(0);
+        let bind = gpu.bind_buffers("stages", &layout, &[&params_buf, &in_buf, &out_buf])?;
+        let mut enc = gpu.dispatch("stages", &self.pipeline, &bind, cases.len() as u32);
         enc.copy_buffer_to_buffer(&out_buf, 0, &staging, 0, size);
         let idx = gpu.queue.submit([enc.finish()]);
         let slice = staging.slice(..);

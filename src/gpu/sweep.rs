@@ -187,21 +187,11 @@ impl Slot {
                 mapped_at_creation: false,
             })
         });
-        let entries = [&params_buf, points_buf, &out_buf].map(|b| b.as_entire_binding());
-        let bind_group = gpu.checked("binding the sweep buffers", || {
-            dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("sweep"),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries
-                    .into_iter()
-                    .enumerate()
-                    .map(|(i, resource)| wgpu::BindGroupEntry {
-                        binding: i as u32,
-                        resource,
-                    })
-                    .collect::<Vec<_>>(),
-            })
-        })?;
+        let bind_group = gpu.bind_buffers(
+            "sweep",
+            &pipeline.get_bind_group_layout(0),
+            &[&params_buf, points_buf, &out_buf],
+        )?;
         Ok(Slot {
             params_buf,
             out_buf,
@@ -310,25 +300,8 @@ impl ChunkEngine for SweepKernel<'_> {
         let sl = &mut self.slots[slot];
         gpu.queue
             .write_buffer(&sl.params_buf, 0, bytemuck::bytes_of(&self.params));
-        let groups = (cells as u32).div_ceil(WORKGROUP);
-        let max_x = gpu.device.limits().max_compute_workgroups_per_dimension;
-        let gx = groups.min(max_x);
-        let gy = groups.div_ceil(gx);
         let size = (cells * self.layout.fields() * 4) as u64;
-        let mut enc = gpu
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("sweep"),
-            });
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("sweep"),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &sl.bind_group, &[]);
-            pass.dispatch_workgroups(gx, gy, 1);
-        }
+        let mut enc = gpu.dispatch("sweep", &self.pipeline, &sl.bind_group, cells as u32);
         if let Some(staging) = &sl.staging {
             enc.copy_buffer_to_buffer(&sl.out_buf, 0, staging, 0, size);
         }
