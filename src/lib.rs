@@ -4,6 +4,7 @@
 //! forcesweep: the force sensitivity measures of Žlajpah & Nemec for redundant planar arms — an f64 reference
 //! path ([`cpu`]), the arm model ([`model`]) and the command-line interface ([`cli`]).
 
+pub mod bench;
 pub mod cli;
 pub mod colour;
 pub mod cpu;

@@ -1,0 +1,173 @@
+//! `bench sweep`: configurations per second of the paper sweep (cells × 2 branches / wall time; one force point,
+//! all five measures and the summary reductions; warm-up excluded; median of the repetitions), on the GPU and on
+//! the f64 reference path.
+
+use nalgebra::Vector2;
+use serde::Serialize;
+
+use super::{median, timed};
+use crate::cpu::ik::{Axis, Grid};
+use crate::cpu::BodyPoint;
+use crate::gpu::sweep::SweepKernel;
+use crate::gpu::Gpu;
+use crate::model::Model;
+use crate::spec::ChunkEngine;
+use crate::sweep::reference::Reference;
+use crate::sweep::{run, SweepSpec};
+
+/// What to time.
+#[derive(Debug, Clone)]
+pub struct SweepBench {
+    /// Cells per axis on the GPU path.
+    pub grid: usize,
+    /// Cells per axis on the CPU path.
+    pub cpu_grid: usize,
+    /// Skip the CPU path.
+    pub no_cpu: bool,
+    /// Timed repetitions of each path.
+    pub repeat: usize,
+}
+
+/// The GPU figure.
+#[derive(Debug, Clone, Serialize)]
+pub struct GpuSweepFigure {
+    pub adapter: String,
+    pub best_configs_per_s: f64,
+    pub configs_per_s: f64,
+    pub configurations: f64,
+    pub elapsed_s: f64,
+    pub grid: usize,
+    pub passes: usize,
+    pub repeats: usize,
+}
+
+/// The f64 reference figure.
+#[derive(Debug, Clone, Serialize)]
+pub struct CpuSweepFigure {
+    pub best_configs_per_s: f64,
+    pub configs_per_s: f64,
+    pub configurations: f64,
+    pub elapsed_s: f64,
+    pub grid: usize,
+    pub repeats: usize,
+    pub threads: usize,
+}
+
+/// Both figures (`null` for a path not run).
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepFigures {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<CpuSweepFigure>,
+    pub gpu: Option<GpuSweepFigure>,
+}
+
+/// The paper's sweep on a `grid`² grid with A_F at the end of link 2.
+pub fn paper_spec(grid: usize) -> SweepSpec {
+    let model = Model::paper();
+    let at = BodyPoint::end_of(&model, 1);
+    let pi = std::f64::consts::PI;
+    SweepSpec {
+        model,
+        target: Vector2::new(0.0, 2.2),
+        grid: Grid {
+            axes: vec![
+                Axis {
+                    lo: -pi,
+                    hi: pi,
+                    count: grid
+                };
+                2
+            ],
+        },
+        points: vec![at],
+        force_dir: Vector2::new(1.0, 0.0),
+    }
+}
+
+/// Times `engine` on `spec` after a warm-up on `warm`: the sorted times and the passes of the last run.
+fn time_engine(
+    engine: &mut dyn ChunkEngine,
+    spec: &SweepSpec,
+    warm: &SweepSpec,
+    repeat: usize,
+) -> anyhow::Result<(Vec<f64>, usize)> {
+    run(warm, engine, &mut [], false)?;
+    timed(repeat, || {
+        run(spec, engine, &mut [], false).map(|r| r.passes)
+    })
+}
+
+impl SweepBench {
+    /// Runs the benchmark: the GPU path on `gpu` (none: skipped), the f64 path unless `no_cpu`.
+    pub fn run(&self, gpu: Option<&Gpu>) -> anyhow::Result<SweepFigures> {
+        let gpu_figure = match gpu {
+            Some(gpu) => {
+                let spec = paper_spec(self.grid);
+                let mut engine = SweepKernel::new(gpu, &spec, false)?;
+                // warm-up: pipeline compilation and first dispatch
+                let (times, passes) =
+                    time_engine(&mut engine, &spec, &paper_spec(64), self.repeat)?;
+                let configs = 2.0 * spec.cells() as f64;
+                Some(GpuSweepFigure {
+                    configs_per_s: configs / median(&times),
+                    best_configs_per_s: configs / times[0],
+                    adapter: gpu.describe(),
+                    grid: self.grid,
+                    configurations: configs,
+                    elapsed_s: median(&times),
+                    repeats: times.len(),
+                    passes,
+                })
+            }
+            None => None,
+        };
+        let cpu = (!self.no_cpu).then(|| self.cpu_figure()).transpose()?;
+        Ok(SweepFigures {
+            cpu,
+            gpu: gpu_figure,
+        })
+    }
+
+    fn cpu_figure(&self) -> anyhow::Result<CpuSweepFigure> {
+        let spec = paper_spec(self.cpu_grid);
+        let mut engine = Reference::new(&spec);
+        let (times, _) = time_engine(&mut engine, &spec, &paper_spec(16), self.repeat)?;
+        let configs = 2.0 * spec.cells() as f64;
+        Ok(CpuSweepFigure {
+            configs_per_s: configs / median(&times),
+            best_configs_per_s: configs / times[0],
+            grid: self.cpu_grid,
+            threads: rayon::current_num_threads(),
+            configurations: configs,
+            elapsed_s: median(&times),
+            repeats: times.len(),
+        })
+    }
+}
+
+impl SweepFigures {
+    /// One line per path.
+    pub fn text(&self) -> String {
+        let mut s = String::new();
+        if let Some(g) = &self.gpu {
+            s += &format!(
+                "gpu: {:.2} M configurations/s (median of {}; best {:.2} M/s) on {} ({}² grid, {:.3} s)\n",
+                g.configs_per_s / 1e6,
+                g.repeats,
+                g.best_configs_per_s / 1e6,
+                g.adapter,
+                g.grid,
+                g.elapsed_s
+            );
+        }
+        if let Some(c) = &self.cpu {
+            s += &format!(
+                "cpu: {:.3} M configurations/s (f64 reference, {} threads, {}² grid)\n",
+                c.configs_per_s / 1e6,
+                c.threads,
+                c.grid
+            );
+        }
+        s
+    }
+}
