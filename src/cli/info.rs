@@ -24,19 +24,7 @@ impl Info {
             println!("{NO_ADAPTER_HINT}");
         }
         for (i, a) in adapters.iter().enumerate() {
-            println!("adapter {i}: {}", a.name);
-            println!(
-                "  backend {}, type {}, driver {} {}",
-                a.backend, a.device_type, a.driver, a.driver_info
-            );
-            println!(
-                "  max storage binding {} MiB, max buffer {} MiB, workgroups/dim {}, invocations/workgroup {}, f64 {}",
-                a.max_storage_buffer_binding_size >> 20,
-                a.max_buffer_size >> 20,
-                a.max_compute_workgroups_per_dimension,
-                a.max_compute_invocations_per_workgroup,
-                a.shader_f64
-            );
+            print!("{}", a.text(i));
         }
         Ok(())
     }

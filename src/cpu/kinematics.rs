@@ -14,6 +14,7 @@
 use nalgebra::{DMatrix, Vector2};
 
 use crate::model::Model;
+use crate::util::InputError;
 
 /// A point on the body: `link` counted from 0 in code (from 1 in the CLI), `dist` metres from that link's joint
 /// along the link (0 ≤ dist ≤ length).
@@ -41,22 +42,22 @@ impl BodyPoint {
         }
     }
 
-    /// Parses the CLI form `LINK:DIST` (link from 1) and checks it against the arm.
-    pub fn parse(spec: &str, model: &Model) -> anyhow::Result<BodyPoint> {
+    /// Parses the CLI form `LINK:DIST` (link from 1) and checks it against the arm. The error is neutral: it
+    /// names the key `at` (the command line shows it as `--at`, a config file under its own key).
+    pub fn parse(spec: &str, model: &Model) -> Result<BodyPoint, InputError> {
+        let err = |problem: String| InputError::new("at", spec, problem);
         let (l, d) = spec.split_once(':').ok_or_else(|| {
-            anyhow::anyhow!(
-                "--at {spec}: expected LINK:DIST, e.g. 2:1.0 (link from 1, metres from its joint)"
-            )
+            err("expected LINK:DIST, e.g. 2:1.0 (link from 1, metres from its joint)".into())
         })?;
         let link: usize = l
             .trim()
             .parse()
-            .map_err(|_| anyhow::anyhow!("--at {spec}: LINK {l:?} is not a whole number"))?;
+            .map_err(|_| err(format!("LINK {l:?} is not a whole number")))?;
         let dist: f64 = d
             .trim()
             .parse()
-            .map_err(|_| anyhow::anyhow!("--at {spec}: DIST {d:?} is not a number"))?;
-        BodyPoint::checked(model, link, dist).map_err(|e| anyhow::anyhow!("--at {spec}: {e}"))
+            .map_err(|_| err(format!("DIST {d:?} is not a number")))?;
+        BodyPoint::checked(model, link, dist).map_err(|e| err(format!("{e:#}")))
     }
 
     /// A point from a 1-based link index, with the range checks of the CLI.

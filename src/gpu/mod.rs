@@ -96,6 +96,26 @@ pub struct AdapterSummary {
     pub shader_f64: bool,
 }
 
+impl AdapterSummary {
+    /// The adapter as `forcesweep info` prints it, numbered `i`.
+    pub fn text(&self, i: usize) -> String {
+        format!(
+            "adapter {i}: {}\n  backend {}, type {}, driver {} {}\n  max storage binding {} MiB, max buffer {} MiB, \
+             workgroups/dim {}, invocations/workgroup {}, f64 {}\n",
+            self.name,
+            self.backend,
+            self.device_type,
+            self.driver,
+            self.driver_info,
+            self.max_storage_buffer_binding_size >> 20,
+            self.max_buffer_size >> 20,
+            self.max_compute_workgroups_per_dimension,
+            self.max_compute_invocations_per_workgroup,
+            self.shader_f64
+        )
+    }
+}
+
 fn summarize(a: &wgpu::Adapter) -> AdapterSummary {
     let info = a.get_info();
     let l = a.limits();

@@ -10,6 +10,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::util::InputError;
+
 /// One rigid link, from its joint to the next joint.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -253,22 +255,27 @@ impl Model {
         Model::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// Resolves an `--arm` argument: `paper`, `paper:N`, or a path to a TOML file.
+    /// Resolves an arm argument: `paper`, `paper:N`, or a path to a TOML file. Errors name the key `arm`.
     pub fn from_spec(spec: &str) -> anyhow::Result<Model> {
+        let err = |problem: String| InputError::new("arm", spec, problem);
         if spec == "paper" {
             return Ok(Model::paper());
         }
         if let Some(n) = spec.strip_prefix("paper:") {
             let n: usize = n.parse().map_err(|_| {
-                anyhow::anyhow!("--arm {spec}: N in paper:N must be a whole number ≥ 2, got {n:?}")
+                err(format!(
+                    "N in paper:N must be a whole number ≥ 2, got {n:?}"
+                ))
             })?;
-            return Model::paper_n(n).map_err(|e| anyhow::anyhow!("--arm {spec}: {e}"));
+            return Model::paper_n(n).map_err(|e| err(e.to_string()).into());
         }
         let path = Path::new(spec);
         if !path.exists() {
-            anyhow::bail!(
-                "--arm {spec}: no such preset or file (presets: paper, paper:N; or a path to a .toml arm file)"
-            );
+            return Err(err(
+                "no such preset or file (presets: paper, paper:N; or a path to a .toml arm file)"
+                    .into(),
+            )
+            .into());
         }
         Model::from_toml_file(path)
     }

@@ -40,7 +40,8 @@ const Q0_DRAWS: usize = 10_000;
 
 impl Study {
     pub fn new(cfg: StudyConfig) -> anyhow::Result<Study> {
-        let model = Model::from_spec(&cfg.arm).map_err(|e| anyhow::anyhow!("arm: {e:#}"))?;
+        let model =
+            Model::from_spec(&cfg.arm).map_err(|e| crate::util::InputError::in_config(e, "arm"))?;
         let n = model.n();
         cfg.check(n)?;
         let templates = cfg

@@ -50,7 +50,8 @@ pub fn step_at(t: f64, dt: f64) -> usize {
 
 impl Sim {
     pub fn new(cfg: &SimConfig) -> anyhow::Result<Sim> {
-        let model = Model::from_spec(&cfg.arm).map_err(|e| anyhow::anyhow!("arm: {e:#}"))?;
+        let model =
+            Model::from_spec(&cfg.arm).map_err(|e| crate::util::InputError::in_config(e, "arm"))?;
         let n = model.n();
         for (key, v) in [("dt", cfg.dt), ("duration", cfg.duration)] {
             if !v.is_finite() || v <= 0.0 {
@@ -124,8 +125,7 @@ fn inverse(cfg: &SimConfig, n: usize) -> anyhow::Result<Inverse> {
 
 /// A body point of the config, its key in the message.
 fn point(model: &Model, key: String, spec: &str) -> anyhow::Result<BodyPoint> {
-    BodyPoint::parse(spec, model)
-        .map_err(|e| anyhow::anyhow!("{key}: {}", format!("{e:#}").replace("--at ", "")))
+    BodyPoint::parse(spec, model).map_err(|e| crate::util::InputError::in_config(e.into(), &key))
 }
 
 fn forces(cfg: &SimConfig, model: &Model) -> anyhow::Result<Vec<StepForce>> {

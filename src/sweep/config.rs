@@ -279,7 +279,7 @@ impl SweepConfig {
             .at
             .iter()
             .map(|s| BodyPoint::parse(s, model))
-            .collect::<anyhow::Result<Vec<_>>>()?;
+            .collect::<Result<Vec<_>, _>>()?;
         if let Some(k) = self.body {
             if k == 0 {
                 return Err(InputError::new("body", 0, "give at least one point per link").into());

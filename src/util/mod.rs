@@ -28,6 +28,15 @@ impl InputError {
         }
     }
 
+    /// An error met while reading the config-file key `key` (`arm`, `forces[0].at`): an input error shown as
+    /// that key's value and problem, anything else behind the key.
+    pub fn in_config(e: anyhow::Error, key: &str) -> anyhow::Error {
+        match e.downcast_ref::<InputError>() {
+            Some(ie) => anyhow::anyhow!("{key}: {}: {}", ie.value, ie.problem),
+            None => anyhow::anyhow!("{key}: {e:#}"),
+        }
+    }
+
     /// The same message with the key shown as a command-line flag.
     pub fn as_flag(&self) -> String {
         format!("--{} {}: {}", self.key, self.value, self.problem)
