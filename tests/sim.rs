@@ -416,6 +416,12 @@ mod cli {
             std::fs::read_to_string(b.join("trajectory.csv")).unwrap(),
             csv
         );
+        // the typed summary reads back what was written: the same samples, and its input is the run's config
+        let typed = forcesweep::store::sim::RunSummary::read(&a).unwrap();
+        let again: serde_json::Value = serde_json::to_value(&typed).unwrap();
+        assert_eq!(again["samples"], s["samples"]);
+        assert_eq!(typed.input, forcesweep::sim::SimConfig::paper_hold());
+        assert_eq!(typed.samples.len(), 3);
     }
 
     #[test]

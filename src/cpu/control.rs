@@ -177,7 +177,7 @@ impl ControllerConfig {
 }
 
 /// One force point of the optimised objective S = Σ k_i s(A_F,i) (eq. 40).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct WeightedPoint {
     pub at: BodyPoint,
     pub weight: f64,

@@ -3,7 +3,7 @@
 //! the reasons a run stops early ([`Divergence`], shared with the GPU rollouts).
 
 use nalgebra::DVector;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::system::Sim;
 use super::MAX_SPEED;
@@ -26,7 +26,7 @@ pub struct Row {
 }
 
 /// The state at a switch (before it acts) or at the end.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
     pub t: f64,
     pub what: String,

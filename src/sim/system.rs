@@ -16,7 +16,7 @@ use crate::cpu::kinematics::BodyPoint;
 use crate::model::Model;
 
 /// A switch of the schedules: its time, its step and what it does.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Switch {
     pub t: f64,
     pub step: usize,

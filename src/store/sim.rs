@@ -1,12 +1,14 @@
 //! Writes the output directories of closed-loop runs: per run `trajectory.csv`, `summary.json`, `config.toml`
 //! and the figures (Fig. 11, and Fig. 12 over an s map swept for it), and for a pair of runs their comparison
-//! (`summary.json`, Fig. 13); and the one-line report of each run on stderr.
+//! (`summary.json`, Fig. 13); and the one-line report of each run on stderr. Both `summary.json` forms are typed
+//! once ([`RunSummary`], [`PairSummary`]), for writing and for reading back.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use anyhow::Context;
 use nalgebra::Vector2;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 
 use crate::cpu::control::WeightedPoint;
 use crate::cpu::ik::{Axis, Grid};
@@ -15,10 +17,9 @@ use crate::gpu::Gpu;
 use crate::model::Model;
 use crate::render::heatmap::{Field, Renderer};
 use crate::render::simfig::{pair_runs_figure, path_figure, run_figure};
-use crate::sim::{csv, run, InverseName, Sim, SimConfig, SimResult, Trajectory};
+use crate::sim::{csv, run, InverseName, Sample, Sim, SimConfig, SimResult, Switch, Trajectory};
 use crate::sweep::{collect_field, SweepSpec};
-use crate::util::write_atomic;
-use crate::util::AtomicDir;
+use crate::util::{write_atomic, AtomicDir};
 
 /// The outcome of one written run.
 pub struct Written {
@@ -162,39 +163,124 @@ pub fn write_run(
         csv(&w.result.rows, w.sim.model.n()).as_bytes(),
     )?;
     write_atomic(&dir.join("config.toml"), toml::to_string(cfg)?.as_bytes())?;
-    write_atomic(
-        &dir.join("summary.json"),
-        serde_json::to_string_pretty(&run_summary(cfg, &w))?.as_bytes(),
-    )?;
+    write_sorted_json(&dir.join("summary.json"), &run_summary(cfg, &w))?;
     if png {
         write_run_figures(cfg, &w, dir, gpu)?;
     }
     Ok(w)
 }
 
-/// summary.json of one run.
-fn run_summary(cfg: &SimConfig, w: &Written) -> serde_json::Value {
-    let (sim, result, elapsed_s) = (&w.sim, &w.result, w.elapsed_s);
-    json!({
-        "forcesweep": env!("CARGO_PKG_VERSION"),
-        "command": std::env::args().collect::<Vec<_>>(),
-        "input": cfg,
-        "resolved": {
-            "q0": sim.q0,
-            "dt": sim.dt,
-            "steps": sim.steps,
-            "switches": sim.switches,
-            "optimised_points": sim.controller.points,
-        },
-        "samples": result.samples,
-        "max_e_norm": result.max_e_norm,
-        "t_max_e_norm": result.t_max_e_norm,
-        "rms_e_norm": result.rms_e_norm,
-        "steps_done": result.steps,
-        "diverged": result.diverged,
-        "elapsed_s": elapsed_s,
-        "steps_per_s": result.steps as f64 / elapsed_s.max(1e-9),
+/// Where and why a run stopped early, as `summary.json` records it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DivergedRecord {
+    pub reason: String,
+    pub step: usize,
+    pub t: f64,
+}
+
+/// What a run resolved its config into.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Resolved {
+    pub dt: f64,
+    pub optimised_points: Vec<WeightedPoint>,
+    pub q0: Vec<f64>,
+    pub steps: usize,
+    pub switches: Vec<Switch>,
+}
+
+/// `summary.json` of one run, typed once: written by [`write_run`], read by [`RunSummary::read`]. Keys are
+/// written in sorted order (the file's layout since its first version).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    pub command: Vec<String>,
+    pub diverged: Option<DivergedRecord>,
+    pub elapsed_s: f64,
+    pub forcesweep: String,
+    pub input: SimConfig,
+    pub max_e_norm: f64,
+    pub resolved: Resolved,
+    pub rms_e_norm: f64,
+    pub samples: Vec<Sample>,
+    pub steps_done: usize,
+    pub steps_per_s: f64,
+    pub t_max_e_norm: f64,
+}
+
+/// One run of a pair, in the pair's `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairRun {
+    pub diverged: Option<DivergedRecord>,
+    pub max_e_norm: f64,
+    pub rms_e_norm: f64,
+    pub t_max_e_norm: f64,
+}
+
+/// `summary.json` of a pair of runs (`paper-line`: without and with optimisation).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairSummary {
+    pub max_e_ratio_with_over_without: f64,
+    pub runs: std::collections::BTreeMap<String, PairRun>,
+}
+
+fn diverged(r: &crate::sim::SimResult) -> Option<DivergedRecord> {
+    r.diverged.as_ref().map(|d| DivergedRecord {
+        reason: d.reason.clone(),
+        step: d.step,
+        t: d.t,
     })
+}
+
+/// Writes `value` as pretty JSON with every object's keys sorted (as `serde_json::Value` holds them).
+fn write_sorted_json<T: Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
+    let v = serde_json::to_value(value)?;
+    write_atomic(path, serde_json::to_string_pretty(&v)?.as_bytes())
+}
+
+/// Reads a typed `summary.json` of a run directory.
+fn read_json<T: serde::de::DeserializeOwned>(dir: &Path) -> anyhow::Result<T> {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
+}
+
+impl RunSummary {
+    /// The summary of a run written by `simulate`.
+    pub fn read(dir: &Path) -> anyhow::Result<RunSummary> {
+        read_json(dir)
+    }
+}
+
+impl PairSummary {
+    /// The summary of a pair written by `simulate --scenario paper-line`.
+    pub fn read(dir: &Path) -> anyhow::Result<PairSummary> {
+        read_json(dir)
+    }
+}
+
+/// summary.json of one run.
+fn run_summary(cfg: &SimConfig, w: &Written) -> RunSummary {
+    let (sim, result, elapsed_s) = (&w.sim, &w.result, w.elapsed_s);
+    RunSummary {
+        forcesweep: env!("CARGO_PKG_VERSION").into(),
+        command: std::env::args().collect(),
+        input: cfg.clone(),
+        resolved: Resolved {
+            q0: sim.q0.clone(),
+            dt: sim.dt,
+            steps: sim.steps,
+            switches: sim.switches.clone(),
+            optimised_points: sim.controller.points.clone(),
+        },
+        samples: result.samples.clone(),
+        max_e_norm: result.max_e_norm,
+        t_max_e_norm: result.t_max_e_norm,
+        rms_e_norm: result.rms_e_norm,
+        steps_done: result.steps,
+        diverged: diverged(result),
+        elapsed_s,
+        steps_per_s: result.steps as f64 / elapsed_s.max(1e-9),
+    }
 }
 
 /// Fig. 11 (fig11_run.png) and, where there is an s map for the run, Fig. 12 (fig12_path.png).
@@ -236,17 +322,17 @@ fn write_run_figures(
 /// The comparison of two runs (Fig. 13 and a summary).
 pub fn write_pair(dir: &Path, runs: &[(String, Written)], png: bool) -> anyhow::Result<()> {
     let (a, b) = (&runs[0], &runs[1]);
-    let summary = json!({
-        "runs": {
-            a.0.clone(): {"max_e_norm": a.1.result.max_e_norm, "t_max_e_norm": a.1.result.t_max_e_norm, "rms_e_norm": a.1.result.rms_e_norm, "diverged": a.1.result.diverged},
-            b.0.clone(): {"max_e_norm": b.1.result.max_e_norm, "t_max_e_norm": b.1.result.t_max_e_norm, "rms_e_norm": b.1.result.rms_e_norm, "diverged": b.1.result.diverged},
-        },
-        "max_e_ratio_with_over_without": b.1.result.max_e_norm / a.1.result.max_e_norm,
-    });
-    write_atomic(
-        &dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
+    let run = |w: &Written| PairRun {
+        diverged: diverged(&w.result),
+        max_e_norm: w.result.max_e_norm,
+        rms_e_norm: w.result.rms_e_norm,
+        t_max_e_norm: w.result.t_max_e_norm,
+    };
+    let summary = PairSummary {
+        runs: [(a.0.clone(), run(&a.1)), (b.0.clone(), run(&b.1))].into(),
+        max_e_ratio_with_over_without: b.1.result.max_e_norm / a.1.result.max_e_norm,
+    };
+    write_sorted_json(&dir.join("summary.json"), &summary)?;
     if png {
         pair_runs_figure(
             [
