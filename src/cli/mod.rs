@@ -7,6 +7,7 @@ use crate::gpu::{Gpu, GpuOptions, NO_ADAPTER_HINT};
 pub mod bench;
 pub mod eval;
 pub mod info;
+pub mod merge;
 pub mod montecarlo;
 pub mod paper;
 pub mod render;
@@ -36,8 +37,8 @@ pub enum Command {
     Simulate(simulate::Simulate),
     /// Monte Carlo force studies: paired rollouts without and with optimisation (GPU, or --cpu).
     Montecarlo(montecarlo::MonteCarlo),
-    /// Combine the shards of a study into the outputs of one unsplit run.
-    Merge(montecarlo::Merge),
+    /// Combine the shards of a sweep or of a study into the outputs of one unsplit run.
+    Merge(merge::Merge),
     /// GPU kernels against the f64 reference on random arms.
     Validate(validate::Validate),
     /// Throughput figures.

@@ -3,10 +3,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use clap::Args;
 
-use crate::montecarlo::{merge, run_and_report, Study, StudyConfig};
+use crate::montecarlo::{run_and_report, Study, StudyConfig};
 
 #[derive(Debug, Args)]
 pub struct MonteCarlo {
@@ -36,22 +36,9 @@ pub struct MonteCarlo {
     pub device: super::DeviceArgs,
 }
 
+/// `--shard I/N` (see [`crate::util::parse_shard`]).
 pub fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
-    let (i, n) = s
-        .split_once('/')
-        .ok_or_else(|| anyhow::anyhow!("--shard {s}: expected I/N, e.g. 0/4"))?;
-    let (i, n): (usize, usize) = (
-        i.trim()
-            .parse()
-            .map_err(|_| anyhow::anyhow!("--shard {s}: I is not a whole number"))?,
-        n.trim()
-            .parse()
-            .map_err(|_| anyhow::anyhow!("--shard {s}: N is not a whole number"))?,
-    );
-    if n == 0 || i >= n {
-        bail!("--shard {s}: need 0 ≤ I < N");
-    }
-    Ok((i, n))
+    Ok(crate::util::parse_shard(s)?)
 }
 
 impl MonteCarlo {
@@ -93,25 +80,5 @@ impl MonteCarlo {
             self.resume,
             self.force,
         )
-    }
-}
-
-#[derive(Debug, Args)]
-pub struct Merge {
-    /// Shard directories written by `montecarlo --shard I/N`.
-    #[arg(required = true)]
-    pub dirs: Vec<PathBuf>,
-    /// Output directory of the merged study.
-    #[arg(long)]
-    pub out: PathBuf,
-    #[arg(long)]
-    pub force: bool,
-}
-
-impl Merge {
-    pub fn run(self) -> anyhow::Result<()> {
-        merge(&self.dirs, &self.out, self.force)?;
-        eprintln!("merge: {} shards → {}", self.dirs.len(), self.out.display());
-        Ok(())
     }
 }

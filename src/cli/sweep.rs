@@ -9,8 +9,9 @@ use clap::Args;
 use super::render::StyleArgs;
 use super::DeviceArgs;
 use crate::gpu::GpuOptions;
-use crate::store::sweep::{sweep_to_dir, Png};
+use crate::store::sweep::{shard_to_dir, sweep_to_dir, Png};
 use crate::sweep::config::{parse_direction, parse_pair, parse_range, GridCounts, SweepConfig};
+use crate::sweep::shard::Shard;
 use crate::sweep::{FieldSelection, SweepJob};
 
 /// The flags of `sweep`; a `--config FILE.toml` may give any of them under the same names (`grid = 512`,
@@ -54,6 +55,10 @@ pub struct Sweep {
     /// Also draw the fields as PNGs (as `forcesweep render` does).
     #[arg(long)]
     pub png: bool,
+    /// Compute only shard I of N (contiguous ranges of the grid's cells) into --out; `forcesweep merge` joins
+    /// the shards into exactly the outputs of one unsplit run.
+    #[arg(long, value_parser = |s: &str| crate::util::parse_shard(s), conflicts_with = "png")]
+    pub shard: Option<(usize, usize)>,
     #[command(flatten)]
     pub style: StyleArgs,
     #[command(flatten)]
@@ -106,6 +111,10 @@ impl Sweep {
                 adapter: cfg.adapter.clone(),
             },
         )?;
+        if let Some((index, count)) = self.shard {
+            let shard = Shard { index, count };
+            return shard_to_dir(&job, shard, gpu.as_ref(), cfg.force);
+        }
         let png = png.map(|opts| Png { opts });
         sweep_to_dir(&job, gpu.as_ref(), cfg.force, png.as_ref())
     }

@@ -17,7 +17,7 @@ use crate::cpu::BodyPoint;
 use crate::gpu::heatmap::HeatmapKernel;
 use crate::gpu::Gpu;
 use crate::model::Model;
-use crate::sweep::{StatJson, SweepSummary, MEASURES};
+use crate::sweep::{StatJson, SweepRun, SweepSummary, MEASURES};
 use crate::util::InputError;
 
 /// How a measure is named on a figure.
@@ -36,6 +36,8 @@ pub fn measure_label(m: &str) -> &'static str {
 pub struct SweepDir {
     pub dir: PathBuf,
     pub summary: SweepSummary,
+    /// `run.json`, where the sweep ran (absent in directories of older versions).
+    pub run: Option<SweepRun>,
     pub model: Model,
     pub shape: Vec<usize>,
     pub axes: Vec<(f64, f64)>,
@@ -46,6 +48,7 @@ pub struct SweepDir {
 impl SweepDir {
     pub fn open(dir: &Path) -> anyhow::Result<SweepDir> {
         let summary = SweepSummary::read(dir)?;
+        let run = SweepRun::read(dir).ok();
         let model = Model::from_toml_file(&dir.join("arm.toml"))?;
         let input = &summary.input;
         let axes = input.grid.axes.iter().map(|a| (a.lo, a.hi)).collect();
@@ -56,6 +59,7 @@ impl SweepDir {
             force_dir: Vector2::from(input.force_dir),
             axes,
             summary,
+            run,
             model,
         })
     }
@@ -391,7 +395,7 @@ pub fn render_dir(
     contours: &[f64],
 ) -> anyhow::Result<Vec<PathBuf>> {
     let mut files = Vec::new();
-    let device = &sd.summary.device;
+    let device = sd.run.as_ref().map_or("?", |r| r.device.as_str());
     let factors: Vec<String> = contours.iter().map(|c| fmt_num(*c)).collect();
     let note = format!(
         "sweep on {device}; drawn on the {} path; hatch: outside the redundant space; contours: {} × min",

@@ -1,13 +1,23 @@
 //! A sweep's output directory: runs a [`SweepJob`] through the sweep driver with the chosen engine and writes its
-//! files — the `.npy` fields, `summary.json` ([`SweepSummary`]), `config.toml` (the run, repeatable with
-//! `--config`) and `arm.toml`.
+//! files — the `.npy` fields, `summary.json` ([`SweepSummary`], a pure function of the sweep), `run.json`
+//! ([`SweepRun`]: where and how it ran), `config.toml` (the run, repeatable with `--config`) and `arm.toml`.
+//! A shard of a sweep ([`shard_to_dir`]) writes its part (see [`crate::sweep::shard`]), and [`merge_to_dir`] joins
+//! the parts into exactly the directory of one unsplit run.
 
-use std::path::Path;
+use std::io::{BufReader, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+use npyz::WriterBuilder;
 
 use crate::gpu::Gpu;
 use crate::render::figures::{draw_sweep_dir, RenderOptions};
+use crate::sweep::shard::{check_shards, merge_stats, Shard, SweepShard, CANDIDATES};
 use crate::sweep::summary::SweepInput;
-use crate::sweep::{results_json, ChunkSink, NpyFields, SweepJob, SweepResult, SweepSummary};
+use crate::sweep::{
+    reduce_cells, results_json, ChunkSink, NpyFields, SweepConfig, SweepJob, SweepResult, SweepRun,
+    SweepSummary, CANDIDATE_BUDGET,
+};
 use crate::util::{write_atomic, AtomicDir};
 
 /// Pictures drawn beside a sweep's fields (`sweep --png`).
@@ -47,6 +57,56 @@ pub fn sweep_to_dir(
     Ok(())
 }
 
+/// The names of the files in `writers`.
+fn file_names(writers: &NpyFields) -> Vec<String> {
+    writers
+        .files
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect()
+}
+
+/// `summary.json` of `job` with its field files and result.
+fn summary(job: &SweepJob, files: Vec<String>, result: &SweepResult) -> SweepSummary {
+    let spec = &job.spec;
+    SweepSummary {
+        forcesweep: env!("CARGO_PKG_VERSION").into(),
+        input: SweepInput {
+            arm_spec: job.arm_spec.clone(),
+            arm: spec.model.clone(),
+            target: [spec.target.x, spec.target.y],
+            grid: spec.grid.clone(),
+            shape: spec.grid.shape(),
+            force_dir: [spec.force_dir.x, spec.force_dir.y],
+            indexing: "ij".into(),
+        },
+        cells: spec.cells(),
+        configurations: 2 * spec.cells(),
+        files,
+        results: results_json(spec, result),
+    }
+}
+
+/// `run.json` of a run on `gpu` (or the f64 reference) that took `elapsed_s`.
+fn run_record(gpu: Option<&Gpu>, elapsed_s: f64, chunk_cells: usize, passes: usize) -> SweepRun {
+    SweepRun {
+        forcesweep: env!("CARGO_PKG_VERSION").into(),
+        command: std::env::args().collect(),
+        engine: if gpu.is_some() { "gpu" } else { "cpu" }.into(),
+        device: super::device(gpu),
+        elapsed_s,
+        chunk_cells,
+        passes,
+        shards: None,
+    }
+}
+
+/// Writes `config.toml` and `arm.toml` of `job` into `dir`.
+fn write_inputs(job: &SweepJob, dir: &Path) -> anyhow::Result<()> {
+    write_atomic(&dir.join("config.toml"), job.config.to_toml()?.as_bytes())?;
+    write_atomic(&dir.join("arm.toml"), job.spec.model.to_toml().as_bytes())
+}
+
 /// Runs `job` (on `gpu`, or the f64 reference) and writes its files into `dir`. Returns the result and the
 /// device's description.
 pub fn write_sweep(
@@ -64,38 +124,205 @@ pub fn write_sweep(
     }
     let result = crate::sweep::run(&job.spec, engine.as_mut(), &mut sinks, show_progress)?;
     drop(engine);
-    let device = super::device(gpu);
-    let files: Vec<String> = writers
-        .files
-        .iter()
-        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
-        .collect();
+    let files = file_names(&writers);
     writers.finish()?;
-    let spec = &job.spec;
-    let summary = SweepSummary {
+    summary(job, files, &result).write(dir)?;
+    let run = run_record(gpu, result.elapsed_s, chunk, result.passes);
+    run.write(dir)?;
+    write_inputs(job, dir)?;
+    Ok((result, run.device))
+}
+
+/// `forcesweep sweep --shard I/N`: computes shard `shard` of `job` into `job.out` (atomically): `shard.json`,
+/// `candidates.npy`, the flat fields, `run.json`, `config.toml` and `arm.toml`.
+pub fn shard_to_dir(
+    job: &SweepJob,
+    shard: Shard,
+    gpu: Option<&Gpu>,
+    overwrite: bool,
+) -> anyhow::Result<()> {
+    let out = AtomicDir::create(&job.out, overwrite)?;
+    let dir = out.path();
+    let total = job.spec.cells() as u64;
+    let cells = shard.cells(total);
+    let mut writers = NpyFields::flat(dir, &job.spec, &job.fields, cells.end - cells.start)?;
+    let mut engine = super::sweep_engine(gpu, &job.spec, job.fields.any())?;
+    let chunk = engine.max_chunk();
+    let mut sinks: Vec<&mut dyn ChunkSink> = Vec::new();
+    if job.fields.any() {
+        sinks.push(&mut writers);
+    }
+    let part = reduce_cells(
+        &job.spec,
+        &cells,
+        engine.as_mut(),
+        &mut sinks,
+        true,
+        CANDIDATE_BUDGET,
+    )?;
+    drop(engine);
+    let files = file_names(&writers);
+    writers.finish()?;
+    let mut stats = Vec::new();
+    let mut cands: Vec<f32> = Vec::new();
+    for st in &part.stats {
+        let (p, c) = st.partial(part.overflow);
+        stats.push(p);
+        cands.extend_from_slice(c);
+    }
+    write_flat_npy(&dir.join(CANDIDATES), &cands)?;
+    let record = SweepShard {
         forcesweep: env!("CARGO_PKG_VERSION").into(),
-        command: std::env::args().collect(),
-        input: SweepInput {
-            arm_spec: job.arm_spec.clone(),
-            arm: spec.model.clone(),
-            target: [spec.target.x, spec.target.y],
-            grid: spec.grid.clone(),
-            shape: spec.grid.shape(),
-            force_dir: [spec.force_dir.x, spec.force_dir.y],
-            indexing: "ij".into(),
-        },
-        engine: if gpu.is_some() { "gpu" } else { "cpu" }.into(),
-        device: device.clone(),
-        elapsed_s: result.elapsed_s,
-        cells: spec.cells(),
-        configurations: 2 * spec.cells(),
-        chunk_cells: chunk,
-        passes: result.passes,
+        config: job.config.clone(),
+        shard,
+        cells: [cells.start, cells.end],
+        total_cells: total,
+        device: super::device(gpu),
         files,
-        results: results_json(spec, &result),
+        stats,
     };
-    summary.write(dir)?;
-    write_atomic(&dir.join("config.toml"), job.config.to_toml()?.as_bytes())?;
-    write_atomic(&dir.join("arm.toml"), spec.model.to_toml().as_bytes())?;
-    Ok((result, device))
+    let text = serde_json::to_string_pretty(&record)?;
+    write_atomic(&dir.join(crate::sweep::shard::FILE), text.as_bytes())?;
+    run_record(gpu, part.elapsed_s, chunk, 1).write(dir)?;
+    write_inputs(job, dir)?;
+    let done = out.commit()?;
+    eprintln!(
+        "sweep shard {}/{}: cells {}..{} of {total} in {:.2} s on {} → {}",
+        shard.index,
+        shard.count,
+        cells.start,
+        cells.end,
+        part.elapsed_s,
+        record.device,
+        done.display()
+    );
+    Ok(())
+}
+
+fn write_flat_npy(path: &Path, values: &[f32]) -> anyhow::Result<()> {
+    let file =
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut w = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(&[values.len() as u64])
+        .writer(std::io::BufWriter::new(file))
+        .begin_nd()?;
+    w.extend(values.iter().copied())?;
+    w.finish()?;
+    Ok(())
+}
+
+/// `forcesweep merge` of sweep shards: checks them ([`check_shards`]) and writes into `out` (atomically) exactly
+/// the files of one unsplit run — `summary.json`, the fields, `config.toml`, `arm.toml` — and a `run.json` naming
+/// the shards.
+pub fn merge_to_dir(dirs: &[PathBuf], out: &Path, overwrite: bool) -> anyhow::Result<()> {
+    let shards = check_shards(dirs)?;
+    let s0 = &shards.shards[0];
+    let job = SweepConfig::resolve(&s0.config).context("merge: the shards' sweep")?;
+    let result = merge_stats(&shards)?;
+    let target = AtomicDir::create(out, overwrite)?;
+    let dir = target.path();
+    let shape = job.spec.grid.shape();
+    for name in &s0.files {
+        join_field(&shards.dirs, name, &shape, dir)?;
+    }
+    summary(&job, s0.files.clone(), &result).write(dir)?;
+    let mut elapsed = 0.0;
+    let mut chunk = 0;
+    for d in &shards.dirs {
+        let r = SweepRun::read(d)?;
+        elapsed += r.elapsed_s;
+        chunk = r.chunk_cells;
+    }
+    let mut run = SweepRun {
+        device: s0.device.clone(),
+        shards: Some(shards.shards.len()),
+        ..run_record(None, elapsed, chunk, 1)
+    };
+    run.engine = SweepRun::read(&shards.dirs[0])?.engine;
+    run.write(dir)?;
+    write_inputs(&job, dir)?;
+    target.commit()?;
+    Ok(())
+}
+
+/// Joins the flat field `name` of every shard, in order, into one `.npy` of the grid's shape (× n for the
+/// joints): the header npyz writes for that shape, then each shard's data bytes as they are.
+fn join_field(dirs: &[PathBuf], name: &str, shape: &[usize], out: &Path) -> anyhow::Result<()> {
+    let (dtype, first_shape) = {
+        let f = open_npy(&dirs[0].join(name))?;
+        (f.dtype(), f.shape().to_vec())
+    };
+    let mut full: Vec<u64> = shape.iter().map(|&c| c as u64).collect();
+    full.extend(first_shape.iter().skip(1));
+    let path = out.join(name);
+    let mut w = std::io::BufWriter::with_capacity(
+        1 << 20,
+        std::fs::File::create(&path)
+            .with_context(|| format!("cannot create {}", path.display()))?,
+    );
+    w.write_all(&npy_header(&dtype, &full)?)?;
+    for d in dirs {
+        let p = d.join(name);
+        let f = open_npy(&p)?;
+        if f.dtype() != dtype || f.shape().get(1..) != first_shape.get(1..) {
+            bail!(
+                "merge: {}: another data type or shape than the first shard's",
+                p.display()
+            );
+        }
+        let bytes = f.shape().iter().product::<u64>() * item_size(&dtype)?;
+        let mut src = std::fs::File::open(&p)?;
+        let len = src.metadata()?.len();
+        src.seek(SeekFrom::Start(len - bytes))?;
+        let copied = std::io::copy(&mut src, &mut w)?;
+        if copied != bytes {
+            bail!(
+                "merge: {}: {copied} data bytes, {bytes} expected",
+                p.display()
+            );
+        }
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// The bytes per element of the field files (f32 fields, u8 masks).
+fn item_size(dtype: &npyz::DType) -> anyhow::Result<u64> {
+    match dtype.descr().as_str() {
+        "'<f4'" => Ok(4),
+        "'|u1'" => Ok(1),
+        other => bail!("merge: a field file of type {other}, not f32 or u8"),
+    }
+}
+
+/// The `.npy` header npyz writes for an array of `dtype` and `shape` (as the unsplit run's writer does).
+fn npy_header(dtype: &npyz::DType, shape: &[u64]) -> anyhow::Result<Vec<u8>> {
+    let mut buf = Vec::new();
+    match item_size(dtype)? {
+        4 => {
+            let w = npyz::WriteOptions::<f32>::new()
+                .default_dtype()
+                .shape(shape)
+                .writer(&mut buf)
+                .begin_nd()?;
+            drop(w); // no data: only the header is wanted (the shape check on drop is ignored)
+        }
+        _ => {
+            let w = npyz::WriteOptions::<u8>::new()
+                .default_dtype()
+                .shape(shape)
+                .writer(&mut buf)
+                .begin_nd()?;
+            drop(w);
+        }
+    }
+    Ok(buf)
+}
+
+fn open_npy(path: &Path) -> anyhow::Result<npyz::NpyFile<BufReader<std::fs::File>>> {
+    let file =
+        std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    npyz::NpyFile::new(BufReader::new(file))
+        .with_context(|| format!("{}: not an .npy file", path.display()))
 }

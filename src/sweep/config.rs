@@ -239,7 +239,7 @@ pub struct SweepJob {
     pub fields: FieldSelection,
     /// Where the outputs go.
     pub out: PathBuf,
-    /// The run in config-file form, written as `config.toml`.
+    /// The sweep in config-file form (without `out`), written as `config.toml`.
     pub config: SweepConfig,
 }
 
@@ -360,7 +360,8 @@ impl SweepConfig {
             range: Some(range),
             force_dir: Some(force_dir),
             fields: Some(fields.clone()),
-            out: Some(out.clone()),
+            // where the outputs go is the command line's business: the config repeats the sweep from anywhere
+            out: None,
             cpu: self.cpu,
             ..SweepConfig::default()
         };

@@ -98,6 +98,26 @@ pub struct NpyFields {
 impl NpyFields {
     pub fn create(dir: &Path, spec: &SweepSpec, sel: &FieldSelection) -> anyhow::Result<NpyFields> {
         let shape: Vec<u64> = spec.grid.shape().iter().map(|&c| c as u64).collect();
+        Self::with_shape(dir, spec, sel, shape)
+    }
+
+    /// The same files for a run of `cells` consecutive cells of the grid (a shard): flat, of shape `[cells]`
+    /// (`[cells, n]` for the joints), to be joined by a merge.
+    pub fn flat(
+        dir: &Path,
+        spec: &SweepSpec,
+        sel: &FieldSelection,
+        cells: u64,
+    ) -> anyhow::Result<NpyFields> {
+        Self::with_shape(dir, spec, sel, vec![cells])
+    }
+
+    fn with_shape(
+        dir: &Path,
+        spec: &SweepSpec,
+        sel: &FieldSelection,
+        shape: Vec<u64>,
+    ) -> anyhow::Result<NpyFields> {
         let mut qshape = shape.clone();
         qshape.push(spec.model.n() as u64);
         let np = spec.points.len();

@@ -8,6 +8,7 @@
 //! Field layout of a chunk: see [`Layout`]; `data[f·cells + c]`. Outside 𝒜 every field but `valid` is NaN;
 //! where J is singular ψ and ψ_F are +∞. What `summary.json` holds is typed once in [`summary`].
 
+use std::ops::Range;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
@@ -18,14 +19,15 @@ pub mod exact;
 pub mod fields;
 pub mod reduce;
 pub mod reference;
+pub mod shard;
 pub mod summary;
 
 pub use crate::spec::{ChunkEngine, Layout, SweepSpec, MEASURES};
 pub use config::{SweepConfig, SweepJob};
 pub use fields::{FieldSelection, NpyFields};
-pub use reduce::{Stat, SweepResult};
+pub use reduce::{Stat, StatPartial, SweepResult};
 pub use reference::cpu_cell;
-pub use summary::{results_json, PointJson, StatJson, SweepSummary};
+pub use summary::{results_json, PointJson, StatJson, SweepRun, SweepSummary};
 
 /// Candidate values kept for `cells_within_1_2_min` before falling back to a counting pass (floats, all
 /// statistics together): 64 Mi floats, 256 MiB.
@@ -62,14 +64,15 @@ fn progress(total: u64, show: bool, msg: &str) -> ProgressBar {
 /// the current one is handed to `f`, so that the device computes while the host reduces.
 fn for_each_chunk(
     spec: &SweepSpec,
+    cells: &Range<u64>,
     engine: &mut dyn ChunkEngine,
     bar: &ProgressBar,
     mut f: impl FnMut(u64, usize, &[f32]) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
-    let total = spec.cells() as u64;
     let chunk = engine.max_chunk() as u64;
-    let chunks: Vec<(u64, usize)> = (0..total.div_ceil(chunk))
-        .map(|i| (i * chunk, chunk.min(total - i * chunk) as usize))
+    let chunks: Vec<(u64, usize)> = (cells.start..cells.end)
+        .step_by(chunk as usize)
+        .map(|start| (start, chunk.min(cells.end - start) as usize))
         .collect();
     let slots = engine.slots().max(1);
     // keep up to `slots` chunks in flight: chunk i is read only after chunks i + 1 … i + slots − 1 are submitted
@@ -106,6 +109,43 @@ pub fn run_with_budget(
     show_progress: bool,
     budget: usize,
 ) -> anyhow::Result<SweepResult> {
+    let all = 0..spec.cells() as u64;
+    let part = reduce_cells(spec, &all, engine, sinks, show_progress, budget)?;
+    let mut stats = part.stats;
+    let counts = if part.overflow {
+        Some(count_pass(spec, engine, &stats, show_progress)?)
+    } else {
+        None
+    };
+    let passes = if part.overflow { 2 } else { 1 };
+    reduce::finish_within(&mut stats, counts);
+    Ok(SweepResult {
+        stats,
+        points: spec.points.len(),
+        elapsed_s: part.elapsed_s,
+        passes,
+    })
+}
+
+/// The statistics of a range of a grid's cells, before `cells_within_1_2_min` is counted.
+#[derive(Debug, Clone)]
+pub struct PartialResult {
+    pub stats: Vec<Stat>,
+    /// The candidates exceeded the budget and were dropped.
+    pub overflow: bool,
+    pub elapsed_s: f64,
+}
+
+/// Computes the cells `cells` of the grid (flat C-order indices), reduces them and hands them to `sinks`; the
+/// candidate values of `cells_within_1_2_min` are kept up to `budget` floats (then dropped: `overflow`).
+pub fn reduce_cells(
+    spec: &SweepSpec,
+    cells: &Range<u64>,
+    engine: &mut dyn ChunkEngine,
+    sinks: &mut [&mut dyn ChunkSink],
+    show_progress: bool,
+    budget: usize,
+) -> anyhow::Result<PartialResult> {
     spec.validate()?;
     let t0 = Instant::now();
     let mut stats = reduce::new_stats(spec.points.len());
@@ -114,31 +154,23 @@ pub fn run_with_budget(
     if !sinks.is_empty() && !lay.aux {
         bail!("writing fields needs the auxiliary fields (valid masks, solved joints)");
     }
-    let bar = progress(spec.cells() as u64, show_progress, "sweep");
-    for_each_chunk(spec, engine, &bar, |start, cells, data| {
-        reduce::reduce_chunk(&mut stats, spec, &lay, start, cells, data);
+    let bar = progress(cells.end - cells.start, show_progress, "sweep");
+    for_each_chunk(spec, cells, engine, &bar, |start, n, data| {
+        reduce::reduce_chunk(&mut stats, spec, &lay, start, n, data);
         overflow = overflow || reduce::candidates(&stats) > budget;
         if overflow {
             reduce::drop_candidates(&mut stats);
         }
         for sink in sinks.iter_mut() {
-            sink.chunk(spec, start, cells, data)?;
+            sink.chunk(spec, start, n, data)?;
         }
         Ok(())
     })?;
     bar.finish_and_clear();
-    let counts = if overflow {
-        Some(count_pass(spec, engine, &stats, show_progress)?)
-    } else {
-        None
-    };
-    let passes = if overflow { 2 } else { 1 };
-    reduce::finish_within(&mut stats, counts);
-    Ok(SweepResult {
+    Ok(PartialResult {
         stats,
-        points: spec.points.len(),
+        overflow,
         elapsed_s: t0.elapsed().as_secs_f64(),
-        passes,
     })
 }
 
@@ -153,7 +185,8 @@ fn count_pass(
     let mut counts = vec![0u64; stats.len()];
     let thresholds = reduce::thresholds(stats);
     let bar = progress(spec.cells() as u64, show_progress, "count ≤ 1.2·min");
-    for_each_chunk(spec, engine, &bar, |_, cells, data| {
+    let all = 0..spec.cells() as u64;
+    for_each_chunk(spec, &all, engine, &bar, |_, cells, data| {
         reduce::count_chunk(&mut counts, &thresholds, &lay, cells, data);
         Ok(())
     })?;
@@ -175,6 +208,7 @@ pub fn collect_field(
     let mut out = vec![f32::NAN; spec.cells()];
     for_each_chunk(
         spec,
+        &(0..spec.cells() as u64),
         engine,
         &ProgressBar::hidden(),
         |start, cells, data| {

@@ -6,6 +6,8 @@
 
 use rayon::prelude::*;
 
+use serde::{Deserialize, Serialize};
+
 use super::exact::ExactSum;
 
 use crate::cpu::ik::{solve_last_two, Branch};
@@ -57,6 +59,59 @@ impl Stat {
     /// Cells with value ≤ 1.2·min, once known.
     pub fn within_1_2_min(&self) -> Option<u64> {
         self.within
+    }
+}
+
+/// A statistic of part of a grid (a shard), as the shard's `shard.json` records it: enough for a merge to give
+/// exactly the statistic of the whole grid. The candidate values of `cells_within_1_2_min` (those within 1.2× of
+/// the part's minimum, a superset of those within 1.2× of the whole grid's) are stored apart, `candidates` of
+/// them; `None` where they exceeded the memory budget and were dropped.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StatPartial {
+    /// The least finite value (`None`: no finite value).
+    pub min: Option<f32>,
+    /// Its flat cell index in the whole grid.
+    pub argmin: Option<u64>,
+    pub q_at_min: Vec<f64>,
+    pub max: Option<f32>,
+    pub valid: u64,
+    pub nonfinite: u64,
+    pub sum: ExactSum,
+    pub candidates: Option<u64>,
+}
+
+impl Stat {
+    /// The partial form of this statistic (its candidates go to the caller, in order; `overflow`: they were
+    /// dropped).
+    pub fn partial(&self, overflow: bool) -> (StatPartial, &[f32]) {
+        let p = StatPartial {
+            min: self.min.is_finite().then_some(self.min),
+            argmin: self.argmin,
+            q_at_min: self.q_at_min.clone(),
+            max: self.max.is_finite().then_some(self.max),
+            valid: self.valid,
+            nonfinite: self.nonfinite,
+            sum: self.sum.clone(),
+            candidates: (!overflow).then_some(self.cands.len() as u64),
+        };
+        (p, if overflow { &[] } else { &self.cands })
+    }
+
+    /// Folds the statistic of the next part of the grid (parts in cell order) into this one: the minimum with
+    /// ties to the earlier part (the smaller flat index), counts and exact sums added, candidates kept.
+    pub fn absorb(&mut self, p: &StatPartial, candidates: &[f32]) {
+        if let Some(m) = p.min.filter(|&m| m < self.min) {
+            self.min = m;
+            self.argmin = p.argmin;
+            self.q_at_min = p.q_at_min.clone();
+        }
+        if let Some(m) = p.max {
+            self.max = self.max.max(m);
+        }
+        self.valid += p.valid;
+        self.nonfinite += p.nonfinite;
+        self.sum.merge(&p.sum);
+        self.cands.extend_from_slice(candidates);
     }
 }
 

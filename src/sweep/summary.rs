@@ -17,33 +17,64 @@ use crate::spec::{SweepSpec, MEASURES};
 /// The file's name in a sweep directory.
 pub const FILE: &str = "summary.json";
 
-/// Everything `summary.json` holds.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+/// Everything `summary.json` holds: a pure function of the sweep (its input and its results), so that a rerun,
+/// a sweep split into shards and merged, or a run on another machine of the same device kind gives the same
+/// bytes. Where, when and how fast it ran is in `run.json` ([`SweepRun`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepSummary {
     /// forcesweep's version.
     pub forcesweep: String,
-    /// The command line of the run.
-    pub command: Vec<String>,
     pub input: SweepInput,
-    /// `gpu` or `cpu`.
-    pub engine: String,
-    /// The device, in words.
-    pub device: String,
-    pub elapsed_s: f64,
     pub cells: usize,
     /// Cells × 2 branches.
     pub configurations: usize,
-    pub chunk_cells: usize,
-    /// 1, or 2 when `cells_within_1_2_min` needed a counting pass.
-    pub passes: usize,
     /// The field files written (names in the directory).
     pub files: Vec<String>,
     /// One entry per force point.
     pub results: Vec<PointJson>,
 }
 
+/// `run.json` of a sweep: where and how it ran.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepRun {
+    pub forcesweep: String,
+    /// The command line of the run (of the merge, for merged shards).
+    pub command: Vec<String>,
+    /// `gpu` or `cpu`.
+    pub engine: String,
+    /// The device, in words.
+    pub device: String,
+    /// Wall time (for merged shards, the sum of the shards').
+    pub elapsed_s: f64,
+    pub chunk_cells: usize,
+    /// 1, or 2 when `cells_within_1_2_min` needed a counting pass.
+    pub passes: usize,
+    /// The number of shards the sweep was merged from (absent for an unsplit run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shards: Option<usize>,
+}
+
+/// The file names in a sweep directory.
+pub const RUN_FILE: &str = "run.json";
+
+impl SweepRun {
+    pub fn read(dir: &Path) -> anyhow::Result<SweepRun> {
+        let path = dir.join(RUN_FILE);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("{}: not a sweep output (no {RUN_FILE})", dir.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
+    }
+
+    pub fn write(&self, dir: &Path) -> anyhow::Result<()> {
+        crate::util::write_atomic(
+            &dir.join(RUN_FILE),
+            serde_json::to_string_pretty(self)?.as_bytes(),
+        )
+    }
+}
+
 /// The input of a sweep as recorded.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepInput {
     /// `--arm` as given.
     pub arm_spec: String,
@@ -57,7 +88,7 @@ pub struct SweepInput {
 }
 
 /// One statistic (`null` where no cell of 𝒜 has a finite value).
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StatJson {
     pub min: Option<f64>,
     /// Grid multi-index of the minimum (ties: the smallest flat index).
@@ -89,7 +120,7 @@ impl StatJson {
 }
 
 /// The results of one force point: per branch, per measure (keys of [`MEASURES`]).
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PointJson {
     pub index: usize,
     /// Link from 1, as on the command line.

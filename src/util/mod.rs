@@ -74,6 +74,26 @@ pub fn numbers(
     }
 }
 
+/// Parses `I/N` (shard I of N, 0 ≤ I < N) for the key `shard`.
+pub fn parse_shard(text: &str) -> Result<(usize, usize), InputError> {
+    let err = |p: &str| InputError::new("shard", text, p);
+    let (i, n) = text
+        .split_once('/')
+        .ok_or_else(|| err("expected I/N, e.g. 0/4"))?;
+    let i: usize = i
+        .trim()
+        .parse()
+        .map_err(|_| err("I is not a whole number"))?;
+    let n: usize = n
+        .trim()
+        .parse()
+        .map_err(|_| err("N is not a whole number"))?;
+    if n == 0 || i >= n {
+        return Err(err("need 0 ≤ I < N"));
+    }
+    Ok((i, n))
+}
+
 /// Parses `a,b,c` into finite f64 values. `arg` names the flag in errors (e.g. `--q`); `expected` checks the
 /// count and `what` says what the values are ("joint angles").
 pub fn parse_list(
