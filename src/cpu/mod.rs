@@ -10,9 +10,12 @@
 //! - [`control`]: the controller of eq. 33 with null-space gradient projection of s (eqs. 39–40).
 //! - [`integrate`]: fixed-step RK4 with the input held over the step.
 //! - [`ik`]: the redundant space 𝒜: grids over q1…q_{n−2} and the two-link closure of the last two joints.
+//! - [`fixed`]: the sweep's per-cell mathematics again on fixed-size arrays (no allocation), for the f64 sweep
+//!   engine; held against the definitions above by a test.
 
 pub mod control;
 pub mod dynamics;
+pub mod fixed;
 pub mod ik;
 pub mod integrate;
 pub mod inverse;

@@ -5,6 +5,7 @@
 
 use rayon::prelude::*;
 
+use crate::cpu::fixed::{self, FixedArm};
 use crate::cpu::ik::{solve_last_two, Branch};
 use crate::cpu::measures::sweep_measures;
 use crate::spec::{ChunkEngine, Layout, SweepSpec, MEASURES};
@@ -38,19 +39,94 @@ pub fn cpu_cell(spec: &SweepSpec, cell: usize) -> Vec<f64> {
     row
 }
 
+/// Cells per task of the parallel chunk.
+const BLOCK: usize = 512;
+
 fn cpu_chunk(spec: &SweepSpec, start: u64, cells: usize) -> Vec<f32> {
     let fields = spec.layout().fields();
-    let rows: Vec<Vec<f64>> = (0..cells)
+    // one task per block of cells, each writing its cells field-major into its own buffer
+    let blocks: Vec<Vec<f32>> = (0..cells.div_ceil(BLOCK))
         .into_par_iter()
-        .map(|c| cpu_cell(spec, start as usize + c))
+        .map(|bi| {
+            let len = BLOCK.min(cells - bi * BLOCK);
+            let mut block = vec![0f32; fields * len];
+            let mut row = vec![f64::NAN; fields];
+            for c in 0..len {
+                cell_into(spec, start as usize + bi * BLOCK + c, &mut row);
+                for (f, v) in row.iter().enumerate() {
+                    block[f * len + c] = *v as f32;
+                }
+            }
+            block
+        })
         .collect();
     let mut out = vec![0f32; fields * cells];
-    for (c, row) in rows.iter().enumerate() {
-        for (f, v) in row.iter().enumerate() {
-            out[f * cells + c] = *v as f32;
+    for (bi, block) in blocks.iter().enumerate() {
+        let len = block.len() / fields;
+        for f in 0..fields {
+            out[f * cells + bi * BLOCK..][..len].copy_from_slice(&block[f * len..][..len]);
         }
     }
     out
+}
+
+/// One cell's row in the full layout, what the engine computes: on the fixed-size twin
+/// ([`crate::cpu::fixed`]) for arms of 3…16 links, else on [`cpu_cell`], the readable definition.
+pub fn cell_into(spec: &SweepSpec, cell: usize, row: &mut [f64]) {
+    macro_rules! fixed {
+        ($($n:literal)*) => {
+            match spec.model.n() {
+                $($n => fixed_cell::<$n>(spec, cell, row),)*
+                _ => row.copy_from_slice(&cpu_cell(spec, cell)),
+            }
+        };
+    }
+    fixed!(3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+}
+
+/// [`cpu_cell`] on [`crate::cpu::fixed`]: the same values, without allocation.
+fn fixed_cell<const N: usize>(spec: &SweepSpec, cell: usize, row: &mut [f64]) {
+    let arm = FixedArm::<N>::new(&spec.model);
+    let lay = spec.layout();
+    let mut free = [0.0f64; N];
+    let mut rest = cell;
+    for (k, axis) in spec.grid.axes.iter().enumerate().rev() {
+        free[k] = axis.value(rest % axis.count);
+        rest /= axis.count;
+    }
+    let free = &free[..N - 2];
+    let mut cs = [(0.0f64, 0.0f64); N];
+    let (base, theta_base) = fixed::free_part(&arm, free, &mut cs[..N - 2]);
+    let atan_r = (spec.target.y - base[1]).atan2(spec.target.x - base[0]);
+    let mut m = [[0.0f64; 5]; 64];
+    row.fill(f64::NAN);
+    for (b, branch) in Branch::BOTH.iter().enumerate() {
+        let closed = fixed::close(
+            &arm,
+            free,
+            base,
+            theta_base,
+            atan_r,
+            spec.target,
+            *branch,
+            &mut cs,
+        );
+        let Some(q) = closed else {
+            row[lay.valid(b)] = 0.0;
+            continue;
+        };
+        row[lay.valid(b)] = 1.0;
+        row[lay.q(b, 0)] = q[N - 2];
+        row[lay.q(b, 1)] = q[N - 1];
+        for (k0, points) in spec.points.chunks(m.len()).enumerate() {
+            let out = &mut m[..points.len()];
+            fixed::measures(&arm, &cs, points, spec.force_dir, out);
+            for (k, v) in out.iter().enumerate() {
+                let f0 = lay.measure(b, k0 * 64 + k, 0);
+                row[f0..f0 + MEASURES.len()].copy_from_slice(v);
+            }
+        }
+    }
 }
 
 /// The f64 reference as a [`ChunkEngine`]: one slot, computed on submission.
