@@ -183,15 +183,3 @@ impl Grid {
             .collect()
     }
 }
-
-/// The redundant space sampled on a grid: for each cell and branch, the full configuration, or `None` outside 𝒜.
-pub fn redundant_space(
-    model: &Model,
-    grid: &Grid,
-    target: Vector2<f64>,
-    branch: Branch,
-) -> Vec<Option<Vec<f64>>> {
-    (0..grid.cells())
-        .map(|cell| solve_last_two(model, &grid.q_free(cell), target, branch).ok())
-        .collect()
-}
