@@ -136,6 +136,36 @@ fn merge_refuses_other_sweeps_overlaps_and_gaps() {
     }
 }
 
+fn a_shard_that_dropped_its_candidates_is_refused_by_name() {
+    use forcesweep::store::sweep::{merge_to_dir, shard_to_dir_with_budget};
+    use forcesweep::sweep::shard::Shard;
+    use forcesweep::sweep::SweepConfig;
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = SweepConfig {
+        target: Some([0.0, 2.2]),
+        at: vec!["2:1".into()],
+        grid: Some(forcesweep::sweep::config::GridCounts::One(40)),
+        fields: Some(forcesweep::sweep::FieldSelection::None),
+        cpu: true,
+        ..SweepConfig::default()
+    };
+    let dirs: Vec<PathBuf> = (0..2).map(|i| tmp.path().join(format!("s{i}"))).collect();
+    for (i, d) in dirs.iter().enumerate() {
+        let mut job = cfg.resolve().unwrap();
+        job.out = d.clone();
+        // shard 1 keeps no candidate (budget 0): the merge cannot count its ≤ 1.2·min cells
+        let budget = if i == 1 { 0 } else { usize::MAX };
+        shard_to_dir_with_budget(&job, Shard { index: i, count: 2 }, None, false, budget).unwrap();
+    }
+    let err = merge_to_dir(&dirs, &tmp.path().join("m"), false).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(
+        msg.contains(dirs[1].to_str().unwrap()) && msg.contains("more shards"),
+        "{msg}"
+    );
+    assert!(!tmp.path().join("m").exists());
+}
+
 fn a_2d_sweep_merges_exactly_on_the_gpu_and_devices_do_not_mix() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
@@ -166,6 +196,7 @@ common::test_main!(
         a_2d_sweep_merges_exactly_on_the_f64_path,
         a_4d_sweep_merges_exactly_from_seven_shards,
         merge_refuses_other_sweeps_overlaps_and_gaps,
+        a_shard_that_dropped_its_candidates_is_refused_by_name,
     ],
     gpu: [a_2d_sweep_merges_exactly_on_the_gpu_and_devices_do_not_mix],
 );

@@ -141,6 +141,18 @@ pub fn shard_to_dir(
     gpu: Option<&Gpu>,
     overwrite: bool,
 ) -> anyhow::Result<()> {
+    shard_to_dir_with_budget(job, shard, gpu, overwrite, CANDIDATE_BUDGET)
+}
+
+/// [`shard_to_dir`] with a candidate budget (floats) other than [`CANDIDATE_BUDGET`] (the tests use 0 to
+/// exercise a shard whose candidates were dropped).
+pub fn shard_to_dir_with_budget(
+    job: &SweepJob,
+    shard: Shard,
+    gpu: Option<&Gpu>,
+    overwrite: bool,
+    budget: usize,
+) -> anyhow::Result<()> {
     let out = AtomicDir::create(&job.out, overwrite)?;
     let dir = out.path();
     let total = job.spec.cells() as u64;
@@ -152,14 +164,7 @@ pub fn shard_to_dir(
     if job.fields.any() {
         sinks.push(&mut writers);
     }
-    let part = reduce_cells(
-        &job.spec,
-        &cells,
-        engine.as_mut(),
-        &mut sinks,
-        true,
-        CANDIDATE_BUDGET,
-    )?;
+    let part = reduce_cells(&job.spec, &cells, engine.as_mut(), &mut sinks, true, budget)?;
     drop(engine);
     let files = file_names(&writers);
     writers.finish()?;
