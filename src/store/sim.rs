@@ -258,8 +258,8 @@ impl PairSummary {
     }
 }
 
-/// summary.json of one run.
-fn run_summary(cfg: &SimConfig, w: &Written) -> RunSummary {
+/// summary.json of one run (also the summary the Python module returns beside a run's arrays).
+pub fn run_summary(cfg: &SimConfig, w: &Written) -> RunSummary {
     let (sim, result, elapsed_s) = (&w.sim, &w.result, w.elapsed_s);
     RunSummary {
         forcesweep: env!("CARGO_PKG_VERSION").into(),

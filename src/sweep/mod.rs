@@ -22,7 +22,7 @@ pub mod summary;
 
 pub use crate::spec::{ChunkEngine, Layout, SweepSpec, MEASURES};
 pub use config::{SweepConfig, SweepJob};
-pub use fields::{FieldSelection, NpyFields};
+pub use fields::{FieldSelection, MemoryFields, NpyFields};
 pub use reduce::{Stat, SweepResult};
 pub use reference::cpu_cell;
 pub use summary::{results_json, PointJson, StatJson, SweepSummary};
