@@ -2,7 +2,7 @@
 
 use anyhow::{bail, Context};
 use clap::Args;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, Vector2};
 
 use crate::cpu::ik::{solve_last_two, Branch};
 use crate::cpu::measures::{evaluate, Evaluation};
@@ -89,26 +89,12 @@ impl Eval {
             }
         };
         let at = BodyPoint::parse(&self.at, &model)?;
-        let force = match &self.force {
-            Some(f) => {
-                let v = parse_vec2("--force", f, "components FX,FY")?;
-                if v.norm() == 0.0 {
-                    bail!("--force {f}: the force must be non-zero (ψ_F needs its direction)");
-                }
-                Some(v)
-            }
-            None => None,
-        };
-        let w = match &self.weights {
-            Some(text) => {
-                let d = parse_list("--weights", text, Some(n), "weights (one per joint)")?;
-                if let Some((i, v)) = d.iter().enumerate().find(|(_, v)| **v <= 0.0) {
-                    bail!("--weights {text}: entry {} ({v}) must be > 0 (W must be positive definite)", i + 1);
-                }
-                Some(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(d)))
-            }
-            None => None,
-        };
+        let force = self.force.as_deref().map(parse_force).transpose()?;
+        let w = self
+            .weights
+            .as_deref()
+            .map(|text| parse_weights(text, n))
+            .transpose()?;
         let label = match (&self.q, &self.target) {
             (Some(q), _) => format!("--q {q}"),
             _ => format!(
@@ -119,4 +105,25 @@ impl Eval {
         };
         evaluate(&model, &q, at, force, w.as_ref()).with_context(|| format!("{label} (q = {q:?})"))
     }
+}
+
+/// `--force FX,FY`: finite and non-zero.
+pub fn parse_force(text: &str) -> anyhow::Result<Vector2<f64>> {
+    let v = parse_vec2("--force", text, "components FX,FY")?;
+    if v.norm() == 0.0 {
+        bail!("--force {text}: the force must be non-zero (ψ_F needs its direction)");
+    }
+    Ok(v)
+}
+
+/// `--weights W1,…,Wn`: n entries > 0, as the diagonal of W.
+pub fn parse_weights(text: &str, n: usize) -> anyhow::Result<DMatrix<f64>> {
+    let d = parse_list("--weights", text, Some(n), "weights (one per joint)")?;
+    if let Some((i, v)) = d.iter().enumerate().find(|(_, v)| **v <= 0.0) {
+        bail!(
+            "--weights {text}: entry {} ({v}) must be > 0 (W must be positive definite)",
+            i + 1
+        );
+    }
+    Ok(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(d)))
 }

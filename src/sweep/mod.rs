@@ -31,7 +31,7 @@ pub use summary::{results_json, PointJson, StatJson, SweepSummary};
 /// statistics together): 64 Mi floats, 256 MiB.
 pub const CANDIDATE_BUDGET: usize = 64 << 20;
 
-/// Streaming consumer of chunks (the `.npy` writers).
+/// Streaming consumer of chunks (the `.npy` writers; a sink's error stops the sweep).
 pub trait ChunkSink {
     fn chunk(
         &mut self,
@@ -40,6 +40,12 @@ pub trait ChunkSink {
         cells: usize,
         data: &[f32],
     ) -> anyhow::Result<()>;
+
+    /// Whether the sink reads the auxiliary fields (valid masks, solved joints); a sink that only watches the
+    /// chunks go by (e.g. to stop the sweep on Ctrl-C) may say no and run beside an engine without them.
+    fn needs_aux(&self) -> bool {
+        true
+    }
 }
 
 fn progress(total: u64, show: bool, msg: &str) -> ProgressBar {
@@ -111,7 +117,7 @@ pub fn run_with_budget(
     let mut stats = reduce::new_stats(spec.points.len());
     let mut overflow = false;
     let lay = engine.layout();
-    if !sinks.is_empty() && !lay.aux {
+    if sinks.iter().any(|s| s.needs_aux()) && !lay.aux {
         bail!("writing fields needs the auxiliary fields (valid masks, solved joints)");
     }
     let bar = progress(spec.cells() as u64, show_progress, "sweep");
@@ -184,4 +190,76 @@ pub fn collect_field(
         },
     )?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The f64 engine reporting no auxiliary fields, as the GPU kernel does when no field is written.
+    struct NoAux(reference::Reference);
+
+    impl ChunkEngine for NoAux {
+        fn layout(&self) -> Layout {
+            Layout {
+                aux: false,
+                ..self.0.layout()
+            }
+        }
+        fn max_chunk(&self) -> usize {
+            50
+        }
+        fn slots(&self) -> usize {
+            1
+        }
+        fn submit(&mut self, slot: usize, spec: &SweepSpec, start: u64, cells: usize) {
+            self.0.submit(slot, spec, start, cells)
+        }
+        fn finish(
+            &mut self,
+            slot: usize,
+            f: &mut dyn FnMut(&[f32]) -> anyhow::Result<()>,
+        ) -> anyhow::Result<()> {
+            self.0.finish(slot, f)
+        }
+    }
+
+    struct Watch {
+        chunks: usize,
+        aux: bool,
+    }
+
+    impl ChunkSink for Watch {
+        fn chunk(&mut self, _: &SweepSpec, _: u64, _: usize, _: &[f32]) -> anyhow::Result<()> {
+            self.chunks += 1;
+            Ok(())
+        }
+        fn needs_aux(&self) -> bool {
+            self.aux
+        }
+    }
+
+    /// A sink that reads no auxiliary field runs beside an engine without them and sees every chunk; one that
+    /// reads them is refused there.
+    #[test]
+    fn sinks_without_aux_run_beside_engines_without_aux() {
+        let job = SweepConfig {
+            target: Some([0.0, 2.2]),
+            at: vec!["2:1.0".into()],
+            grid: Some(config::GridCounts::One(12)),
+            ..SweepConfig::default()
+        }
+        .resolve()
+        .unwrap();
+        let mut engine = NoAux(reference::Reference::new(&job.spec));
+        let mut watch = Watch {
+            chunks: 0,
+            aux: false,
+        };
+        run(&job.spec, &mut engine, &mut [&mut watch], false).unwrap();
+        assert_eq!(watch.chunks, 3, "144 cells in chunks of 50");
+        watch.aux = true;
+        let e = run(&job.spec, &mut engine, &mut [&mut watch], false).unwrap_err();
+        assert!(e.to_string().contains("auxiliary fields"), "{e}");
+    }
 }
