@@ -35,4 +35,4 @@ pub use resume::run_study;
 pub use shard::{merge, shard_range};
 pub use study::{Disturbance, Study};
 pub use summary::{pairs, quantiles, summary, RatioHistogram, StudySummary, RATIO_BINS};
-pub use table::{columns, read_rows, rows_csv, rows_npy, Row};
+pub use table::{column_values, columns, read_rows, rows_csv, rows_npy, Column, Row};

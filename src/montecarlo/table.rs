@@ -296,6 +296,47 @@ impl Col {
     }
 }
 
+/// The values of one column of the table, typed as the CSV writes them.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Column {
+    /// `index`, `disturbance`, `link`.
+    Ints(Vec<usize>),
+    /// `optimised`, `diverged` (1/0 in the CSV).
+    Flags(Vec<bool>),
+    Numbers(Vec<f64>),
+    /// `inverse` and `reason` (the CSV writes commas of a reason as semicolons; these are the texts as they are).
+    Texts(Vec<String>),
+}
+
+/// The table of `rows` (of an n-link arm) column by column, named and ordered as `rollouts.csv`'s header: for
+/// callers that hand the rows on as arrays (the Python module).
+pub fn column_values(rows: &[Row], n: usize) -> Vec<(String, Column)> {
+    table(n)
+        .into_iter()
+        .map(|c| {
+            let values = match c {
+                Col::Index | Col::Disturbance | Col::Link => Column::Ints(
+                    rows.iter()
+                        .map(|r| match c.get(r) {
+                            Cell::Int(v) => v,
+                            _ => unreachable!("an int column"),
+                        })
+                        .collect(),
+                ),
+                Col::Optimised | Col::Diverged => Column::Flags(
+                    rows.iter()
+                        .map(|r| matches!(c.get(r), Cell::Flag(true)))
+                        .collect(),
+                ),
+                Col::Inverse => Column::Texts(rows.iter().map(|r| r.inverse.clone()).collect()),
+                Col::Reason => Column::Texts(rows.iter().map(|r| r.reason.clone()).collect()),
+                _ => Column::Numbers(rows.iter().map(|r| c.num(r)).collect()),
+            };
+            (c.name(), values)
+        })
+        .collect()
+}
+
 /// Column names of `rollouts.csv` for an n-link arm.
 pub fn columns(n: usize) -> Vec<String> {
     table(n).into_iter().map(Col::name).collect()
@@ -374,4 +415,55 @@ pub fn rows_npy(rows: &[Row]) -> anyhow::Result<Vec<u8>> {
         w.finish()?;
     }
     Ok(buf.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The typed columns hold exactly what the CSV writes, column by column and row by row.
+    #[test]
+    fn column_values_are_the_csv_columns() {
+        let rows: Vec<Row> = (0..3)
+            .map(|i| Row {
+                index: i,
+                disturbance: i / 2,
+                inverse: if i == 1 { "pinv" } else { "dyn" }.into(),
+                optimised: i % 2 == 1,
+                link: i + 1,
+                dist: 0.1 * i as f64,
+                q0: vec![1.0 / 3.0, -2.5],
+                max_e: 1e-3 * i as f64,
+                e_at: [0.5, f64::NAN, 2.0, 3.0],
+                diverged: i == 2,
+                reason: if i == 2 { "a, b".into() } else { String::new() },
+                ..Row::blank(2)
+            })
+            .collect();
+        let cols = column_values(&rows, 2);
+        assert_eq!(
+            cols.iter().map(|c| c.0.clone()).collect::<Vec<_>>(),
+            columns(2)
+        );
+        let csv = rows_csv(&rows, 2);
+        let lines: Vec<Vec<&str>> = csv
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').collect())
+            .collect();
+        for (j, (name, col)) in cols.iter().enumerate() {
+            let text: Vec<String> = match col {
+                Column::Ints(v) => v.iter().map(|x| x.to_string()).collect(),
+                Column::Flags(v) => v.iter().map(|&b| (b as u8).to_string()).collect(),
+                Column::Numbers(v) => v.iter().map(|x| format!("{x}")).collect(),
+                Column::Texts(v) => v.iter().map(|s| s.replace(',', ";")).collect(),
+            };
+            let want: Vec<String> = lines.iter().map(|l| l[j].to_string()).collect();
+            assert_eq!(text, want, "column {name}");
+        }
+        assert_eq!(
+            cols[2].1,
+            Column::Texts(vec!["dyn".into(), "pinv".into(), "dyn".into()])
+        );
+    }
 }
