@@ -225,4 +225,12 @@ fn bad_sweep_input_is_one_line_naming_the_argument() {
         std::fs::read_dir(&existing).unwrap().next().is_none(),
         "existing directory untouched"
     );
+    // a value a flag's own parser refuses is named once, as the library's input error words it
+    let (_, _, err) = run(&[
+        "sweep", "--cpu", "--at", "2:1", "--target", "0,2.2", "--grid", "2.5",
+    ]);
+    assert_eq!(
+        err,
+        "error: --grid 2.5: 2.5 is not a whole number of cells ≥ 1\n"
+    );
 }

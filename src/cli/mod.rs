@@ -135,6 +135,13 @@ pub fn parse_failure(e: clap::Error) -> std::process::ExitCode {
         Some(ContextValue::String(s)) => s.clone(),
         _ => String::new(),
     };
+    // the library's neutral input errors already name their key and value: show them under the flag, once
+    if let Some(ie) =
+        std::error::Error::source(&e).and_then(|s| s.downcast_ref::<crate::util::InputError>())
+    {
+        eprintln!("error: {}", ie.as_flag());
+        return std::process::ExitCode::FAILURE;
+    }
     let arg = text(ContextKind::InvalidArg);
     let flag = arg.split_whitespace().next().unwrap_or("").to_string();
     let value = text(ContextKind::InvalidValue);
