@@ -96,9 +96,11 @@ pub fn scenario<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>>
         "paper-hold" => SimConfig::paper_hold(),
         "paper-line" => SimConfig::paper_line(-20.0),
         "paper-line-without" => SimConfig::paper_line(0.0),
-        other => return Err(PyValueError::new_err(format!(
+        other => {
+            return Err(PyValueError::new_err(format!(
             "scenario {other:?}: expected \"paper-hold\", \"paper-line\" or \"paper-line-without\""
-        ))),
+        )))
+        }
     };
     json_to_py(py, &cfg)
 }
