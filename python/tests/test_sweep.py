@@ -46,7 +46,7 @@ def test_the_paper_sweep_is_the_cli_npy_files_bit_for_bit(cli, tmp_path, device)
     assert_same_fields(res, out, 1, fs.MEASURES)
     summary = json.loads((out / "summary.json").read_text())
     assert res.summary == summary["results"]
-    assert res.device == summary["device"]
+    assert res.device == json.loads((out / "run.json").read_text())["device"]
     assert len(res.axes) == 2
     for axis in res.axes:
         assert np.array_equal(axis, np.linspace(-np.pi, np.pi, 256))
