@@ -12,17 +12,20 @@
 //! With friction compensation the closed loop obeys eq. 36 exactly: ë + K_v ė + K_p e = −J H⁻¹ J_Fᵀ F₀, for every
 //! J#, because J J# = I and J N = 0 (the tests check it).
 //!
+//! The controller runs on any [`Arm`] whose task is translational (the plane, D = 2, or the position, D = 3): the
+//! task vectors are `SVector<f64, D>`, the body points any [`OnChain`] point (planar [`BodyPoint`]s, chain points).
+//!
 //! [`ControllerConfig`] holds the controller's settings as `simulate`, `montecarlo`, `validate` and `bench` give
 //! them (one struct, so they cannot drift apart); [`ControllerConfig::controller`] resolves it into a [`Controller`].
 
 use anyhow::bail;
-use nalgebra::{DMatrix, DVector, Vector2};
+use nalgebra::{DMatrix, DVector, SVector};
 use serde::{Deserialize, Serialize};
 
-use super::dynamics::{coriolis, friction, gravity, inertia};
+use super::arm::{Arm, OnChain};
 use super::inverse::{generalized, null_projector, Inverse};
-use super::kinematics::{jacobian, jdot_qdot, point_jacobian, tip, BodyPoint};
-use super::measures::{sensitivity, sensitivity_gradient};
+use super::kinematics::BodyPoint;
+use super::measures::{sensitivity, sensitivity_gradient_arm};
 use super::AlgoError;
 use crate::model::Model;
 
@@ -62,15 +65,15 @@ impl Gradient {
     }
 
     /// ∇S at q.
-    pub fn eval(
+    pub fn eval<P: OnChain>(
         self,
-        model: &Model,
+        arm: &Arm,
         q: &[f64],
-        points: &[WeightedPoint],
+        points: &[WeightedPoint<P>],
     ) -> Result<DVector<f64>, AlgoError> {
         match self {
-            Gradient::Analytic => objective_gradient_analytic(model, q, points),
-            Gradient::CentralDifference { step } => objective_gradient_step(model, q, points, step),
+            Gradient::Analytic => gradient_on(arm, q, points, 0.0),
+            Gradient::CentralDifference { step } => gradient_on(arm, q, points, step),
         }
     }
 }
@@ -106,7 +109,7 @@ impl Gain {
 /// method and the step of φ̇ are set in code only (validation runs the GPU's).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerConfig {
-    /// Diagonal of K_p and K_v (task, 2 axes) and of K_n (joints).
+    /// Diagonal of K_p and K_v (task, D axes) and of K_n (joints).
     pub kp: Gain,
     pub kv: Gain,
     pub kn: Gain,
@@ -149,19 +152,20 @@ impl ControllerConfig {
         PhiDot::Hessian
     }
 
-    /// The controller of an n-link arm with this inverse and these points of S; errors name the config key.
-    pub fn controller(
+    /// The controller of an n-joint arm with a D-dimensional task, this inverse and these points of S; errors
+    /// name the config key.
+    pub fn controller<const D: usize, P>(
         &self,
         n: usize,
         inverse: Inverse,
-        points: Vec<WeightedPoint>,
-    ) -> anyhow::Result<Controller> {
-        let kp = self.kp.expand("kp", 2)?;
-        let kv = self.kv.expand("kv", 2)?;
+        points: Vec<WeightedPoint<P>>,
+    ) -> anyhow::Result<Controller<D, P>> {
+        let kp = self.kp.expand("kp", D)?;
+        let kv = self.kv.expand("kv", D)?;
         Ok(Controller {
             inverse,
-            kp: Vector2::new(kp[0], kp[1]),
-            kv: Vector2::new(kv[0], kv[1]),
+            kp: SVector::from_column_slice(kp.as_slice()),
+            kv: SVector::from_column_slice(kv.as_slice()),
             kn: self.kn.expand("kn", n)?,
             k: self
                 .k
@@ -178,22 +182,22 @@ impl ControllerConfig {
 
 /// One force point of the optimised objective S = Σ k_i s(A_F,i) (eq. 40).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
-pub struct WeightedPoint {
-    pub at: BodyPoint,
+pub struct WeightedPoint<P = BodyPoint> {
+    pub at: P,
     pub weight: f64,
 }
 
 /// The controller's constant part.
 #[derive(Debug, Clone)]
-pub struct Controller {
+pub struct Controller<const D: usize = 2, P = BodyPoint> {
     pub inverse: Inverse,
-    /// Diagonal of K_p, K_v (task, 2) and K_n (joints, n).
-    pub kp: Vector2<f64>,
-    pub kv: Vector2<f64>,
+    /// Diagonal of K_p, K_v (task, D) and K_n (joints, n).
+    pub kp: SVector<f64, D>,
+    pub kv: SVector<f64, D>,
     pub kn: DVector<f64>,
     /// Diagonal of K in φ = k_g K ∇S.
     pub k: DVector<f64>,
-    pub points: Vec<WeightedPoint>,
+    pub points: Vec<WeightedPoint<P>>,
     pub phi_dot: PhiDot,
     pub compensate_friction: bool,
     /// How ∇S is formed (analytic by default).
@@ -204,29 +208,38 @@ pub struct Controller {
 
 /// The desired task motion at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TaskRef {
-    pub x: Vector2<f64>,
-    pub xd: Vector2<f64>,
-    pub xdd: Vector2<f64>,
+pub struct TaskRef<const D: usize = 2> {
+    pub x: SVector<f64, D>,
+    pub xd: SVector<f64, D>,
+    pub xdd: SVector<f64, D>,
 }
 
 /// What the controller computed besides τ.
 #[derive(Debug, Clone)]
-pub struct ControlOut {
+pub struct ControlOut<const D: usize = 2> {
     pub tau: DVector<f64>,
-    pub e: Vector2<f64>,
-    pub x: Vector2<f64>,
+    pub e: SVector<f64, D>,
+    pub x: SVector<f64, D>,
     /// S(q) = Σ k_i s(q, A_F,i).
     pub s: f64,
 }
 
-/// S(q) = Σ k_i s(q, A_F,i).
+/// S(q) = Σ k_i s(q, A_F,i) of a planar arm.
 pub fn objective(model: &Model, q: &[f64], points: &[WeightedPoint]) -> Result<f64, AlgoError> {
-    let j = jacobian(model, q);
-    let h = inertia(model, q);
+    objective_on(&Arm::planar(model), q, points)
+}
+
+/// S(q) on any arm (s from the translational rows of J).
+pub fn objective_on<P: OnChain>(
+    arm: &Arm,
+    q: &[f64],
+    points: &[WeightedPoint<P>],
+) -> Result<f64, AlgoError> {
+    let j = arm.linear_jacobian(q);
+    let h = arm.inertia(q);
     let mut acc = 0.0;
     for p in points {
-        acc += p.weight * sensitivity(&j, &h, &point_jacobian(model, q, p.at))?;
+        acc += p.weight * sensitivity(&j, &h, &arm.point_jacobian(q, p.at.chain_point()))?;
     }
     Ok(acc)
 }
@@ -240,17 +253,13 @@ pub fn objective_gradient(
     objective_gradient_step(model, q, points, GRAD_STEP)
 }
 
-/// ∇S analytic ([`sensitivity_gradient`]).
+/// ∇S analytic ([`crate::cpu::measures::sensitivity_gradient`]).
 pub fn objective_gradient_analytic(
     model: &Model,
     q: &[f64],
     points: &[WeightedPoint],
 ) -> Result<DVector<f64>, AlgoError> {
-    let mut g = DVector::zeros(q.len());
-    for p in points {
-        g += p.weight * sensitivity_gradient(model, q, p.at)?.1;
-    }
-    Ok(g)
+    objective_gradient_step(model, q, points, 0.0)
 }
 
 /// ∇S by central differences with step `h`, or analytic for `h = 0`.
@@ -260,28 +269,41 @@ pub fn objective_gradient_step(
     points: &[WeightedPoint],
     h: f64,
 ) -> Result<DVector<f64>, AlgoError> {
-    if h == 0.0 {
-        return objective_gradient_analytic(model, q, points);
-    }
+    gradient_on(&Arm::planar(model), q, points, h)
+}
+
+/// ∇S on any arm: central differences with step `h`, or analytic for `h = 0`.
+pub fn gradient_on<P: OnChain>(
+    arm: &Arm,
+    q: &[f64],
+    points: &[WeightedPoint<P>],
+    h: f64,
+) -> Result<DVector<f64>, AlgoError> {
     let n = q.len();
     let mut g = DVector::zeros(n);
+    if h == 0.0 {
+        for p in points {
+            g += p.weight * sensitivity_gradient_arm(arm, q, p.at.chain_point())?.1;
+        }
+        return Ok(g);
+    }
     let mut x = q.to_vec();
     for k in 0..n {
         x[k] = q[k] + h;
-        let up = objective(model, &x, points)?;
+        let up = objective_on(arm, &x, points)?;
         x[k] = q[k] - h;
-        let down = objective(model, &x, points)?;
+        let down = objective_on(arm, &x, points)?;
         x[k] = q[k];
         g[k] = (up - down) / (2.0 * h);
     }
     Ok(g)
 }
 
-impl Controller {
+impl<const D: usize, P: OnChain> Controller<D, P> {
     /// φ = k_g K ∇S and φ̇ (zero where k_g = 0).
     pub fn null_velocity(
         &self,
-        model: &Model,
+        arm: &Arm,
         q: &[f64],
         qd: &[f64],
         kg: f64,
@@ -291,7 +313,7 @@ impl Controller {
             return Ok((DVector::zeros(n), DVector::zeros(n)));
         }
         let scale = |v: DVector<f64>| v.component_mul(&self.k) * kg;
-        let phi = scale(self.gradient.eval(model, q, &self.points)?);
+        let phi = scale(self.gradient.eval(arm, q, &self.points)?);
         let phid = match self.phi_dot {
             PhiDot::Zero => DVector::zeros(n),
             PhiDot::Hessian => {
@@ -299,40 +321,48 @@ impl Controller {
                 let shift = |sgn: f64| -> Vec<f64> {
                     q.iter().zip(qd).map(|(a, b)| a + sgn * hs * b).collect()
                 };
-                let up = self.gradient.eval(model, &shift(1.0), &self.points)?;
-                let down = self.gradient.eval(model, &shift(-1.0), &self.points)?;
+                let up = self.gradient.eval(arm, &shift(1.0), &self.points)?;
+                let down = self.gradient.eval(arm, &shift(-1.0), &self.points)?;
                 scale((up - down) / (2.0 * hs))
             }
         };
         Ok((phi, phid))
     }
 
-    /// τ of eq. 33 at state (q, q̇) for the reference `r` and gain k_g.
+    /// τ of eq. 33 at state (q, q̇) for the reference `r` and gain k_g, on an arm whose task has dimension D.
     pub fn torque(
         &self,
-        model: &Model,
+        arm: &Arm,
         q: &[f64],
         qd: &[f64],
-        r: &TaskRef,
+        r: &TaskRef<D>,
         kg: f64,
-    ) -> Result<ControlOut, AlgoError> {
-        let j = jacobian(model, q);
-        let h = inertia(model, q);
+    ) -> Result<ControlOut<D>, AlgoError> {
+        let j = arm.jacobian(q);
+        if j.nrows() != D {
+            return Err(AlgoError::Dimension {
+                what: "the task",
+                got: j.nrows(),
+                expected: D,
+            });
+        }
+        let h = arm.inertia(q);
         let js = generalized(&self.inverse, &j, &h)?;
         let v = DVector::from_column_slice(qd);
-        let x = tip(model, q);
-        let xdot = &j * &v;
+        let x = SVector::<f64, D>::from_column_slice(arm.tip(q).as_slice());
+        let xdot = SVector::<f64, D>::from_column_slice((&j * &v).as_slice());
         let e = r.x - x;
-        let ed = r.xd - Vector2::new(xdot[0], xdot[1]);
-        let task = r.xdd + self.kv.component_mul(&ed) + self.kp.component_mul(&e)
-            - jdot_qdot(model, q, qd);
-        let (phi, phid) = self.null_velocity(model, q, qd, kg)?;
+        let ed = r.xd - xdot;
+        let jdqd = SVector::<f64, D>::from_column_slice(arm.jdot_qdot(q, qd).as_slice());
+        let task = r.xdd + self.kv.component_mul(&ed) + self.kp.component_mul(&e) - jdqd;
+        let (phi, phid) = self.null_velocity(arm, q, qd, kg)?;
         let null = null_projector(&j, &js) * (phid + self.kn.component_mul(&(phi - &v)));
-        let mut tau = &h * (&js * task + null) + coriolis(model, q, qd) + gravity(model, q);
+        let task = DVector::from_column_slice(task.as_slice());
+        let mut tau = &h * (&js * task + null) + arm.coriolis(q, qd) + arm.gravity(q);
         if self.compensate_friction {
-            tau += friction(model, qd);
+            tau += arm.friction(qd);
         }
-        let s = objective(model, q, &self.points)?;
+        let s = objective_on(arm, q, &self.points)?;
         Ok(ControlOut { tau, e, x, s })
     }
 }

@@ -195,3 +195,56 @@ pub fn redundant_space(
         .map(|cell| solve_last_two(model, &grid.q_free(cell), target, branch).ok())
         .collect()
 }
+
+/// Why [`damped_least_squares`] stopped short of the target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NotConverged {
+    /// ‖x_d − x(q)‖ where it stopped (m).
+    pub residual: f64,
+    pub iterations: usize,
+}
+
+/// Damping λ of [`damped_least_squares`] (m).
+pub const DLS_DAMPING: f64 = 1e-2;
+/// The residual at which [`damped_least_squares`] stops (m).
+pub const DLS_TOLERANCE: f64 = 1e-12;
+/// The most iterations of [`damped_least_squares`].
+pub const DLS_ITERATIONS: usize = 500;
+
+/// The redundant space of a spatial chain has no closed form (`shared/spatial.md`): this projects a configuration
+/// onto it by damped least-squares Newton steps on the tip position, q ← q + Jᵀ (J Jᵀ + λ² I)⁻¹ (x_d − x(q)),
+/// from `q0`, until ‖x_d − x(q)‖ ≤ [`DLS_TOLERANCE`] (joint limits are not enforced).
+pub fn damped_least_squares(
+    arm: &crate::cpu::arm::Arm,
+    q0: &[f64],
+    target: &nalgebra::DVector<f64>,
+) -> Result<Vec<f64>, NotConverged> {
+    let mut q = q0.to_vec();
+    let d = target.len();
+    let scale = 1.0 + target.norm();
+    for it in 0..=DLS_ITERATIONS {
+        let e = target - arm.tip(&q);
+        if e.norm() <= DLS_TOLERANCE * scale {
+            return Ok(q);
+        }
+        if it == DLS_ITERATIONS || !e.norm().is_finite() {
+            return Err(NotConverged {
+                residual: e.norm(),
+                iterations: it,
+            });
+        }
+        let j = arm.linear_jacobian(&q);
+        let g = &j * j.transpose() + nalgebra::DMatrix::identity(d, d) * DLS_DAMPING.powi(2);
+        let Some(chol) = g.cholesky() else {
+            return Err(NotConverged {
+                residual: e.norm(),
+                iterations: it,
+            });
+        };
+        let dq = j.transpose() * chol.solve(&e);
+        for (qi, di) in q.iter_mut().zip(dq.iter()) {
+            *qi += di;
+        }
+    }
+    unreachable!("the loop returns")
+}

@@ -1,4 +1,6 @@
-//! Generalized inverses of the 2×n tip Jacobian and their null-space projectors.
+//! Generalized inverses of the m×n tip Jacobian (m = 2 in the plane, 3 or 6 in space) and their null-space
+//! projectors. 2×2 Gram matrices keep their closed forms; larger ones go through nalgebra's symmetric
+//! eigendecomposition (conditioning) and Cholesky factor (inverse).
 //!
 //! - Moore–Penrose J⁺ = Jᵀ (J Jᵀ)⁻¹ (eq. 26);
 //! - weighted J_W⁺ = W⁻¹ Jᵀ (J W⁻¹ Jᵀ)⁻¹ (eq. 27), W symmetric positive definite;
@@ -10,6 +12,24 @@
 use nalgebra::{DMatrix, Matrix2};
 
 use super::{AlgoError, SINGULAR_RATIO};
+
+/// Singular values (σ_max, σ_min over min(rows, cols) values) of any matrix: the closed form for 2×2, nalgebra's
+/// SVD otherwise.
+pub fn singular_values(a: &DMatrix<f64>) -> (f64, f64) {
+    if a.nrows() == 2 && a.ncols() == 2 {
+        return singular_values2(&Matrix2::new(a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]));
+    }
+    if a.is_empty() {
+        return (0.0, 0.0);
+    }
+    let sv = a.clone().svd(false, false).singular_values;
+    (sv.max(), sv.min())
+}
+
+/// σ_max of any matrix (its spectral norm).
+pub fn sigma_max(a: &DMatrix<f64>) -> f64 {
+    singular_values(a).0
+}
 
 /// Which generalized inverse J# a measure or controller uses.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,8 +62,16 @@ pub fn sigma_max2(a: &Matrix2<f64>) -> f64 {
     singular_values2(a).0
 }
 
-/// σ_min(J)/σ_max(J) of a 2×n Jacobian (from the 2×2 Gram matrix J Jᵀ); 0 for J = 0.
+/// σ_min(J)/σ_max(J) of an m×n Jacobian (for m = 2 from the 2×2 Gram matrix J Jᵀ in closed form); 0 for J = 0
+/// and for m > n.
 pub fn condition_ratio(j: &DMatrix<f64>) -> f64 {
+    if j.nrows() != 2 {
+        if j.nrows() > j.ncols() {
+            return 0.0;
+        }
+        let (smax, smin) = singular_values(j);
+        return if smax > 0.0 { smin / smax } else { 0.0 };
+    }
     let g = j * j.transpose();
     let g = Matrix2::new(g[(0, 0)], g[(0, 1)], g[(1, 0)], g[(1, 1)]);
     // eigenvalues of the SPD Gram matrix are the squared singular values of J
@@ -70,6 +98,30 @@ fn check_jacobian(j: &DMatrix<f64>) -> Result<(), AlgoError> {
     Ok(())
 }
 
+/// The inverse of the m×m Gram matrix J W⁻¹ Jᵀ, refused where its condition is below the squared threshold.
+fn inv_gram(m: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
+    if m.nrows() == 2 {
+        return inv2(m);
+    }
+    let sing = |ratio: f64| AlgoError::Singular {
+        what: "J W⁻¹ Jᵀ",
+        ratio,
+        threshold: SINGULAR_RATIO * SINGULAR_RATIO,
+    };
+    let ev = m.clone().symmetric_eigenvalues();
+    let (lmax, lmin) = (ev.max(), ev.min());
+    let ratio = if lmax > 0.0 {
+        (lmin / lmax).max(0.0)
+    } else {
+        0.0
+    };
+    if ratio < SINGULAR_RATIO * SINGULAR_RATIO || !ratio.is_finite() {
+        return Err(sing(ratio));
+    }
+    let chol = m.clone().cholesky().ok_or(sing(ratio))?;
+    Ok(chol.inverse())
+}
+
 fn inv2(m: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
     let m2 = Matrix2::new(m[(0, 0)], m[(0, 1)], m[(1, 0)], m[(1, 1)]);
     let (smax, smin) = singular_values2(&m2);
@@ -94,23 +146,23 @@ fn inv2(m: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
     ))
 }
 
-/// J⁺ = Jᵀ (J Jᵀ)⁻¹ (eq. 26), n×2.
+/// J⁺ = Jᵀ (J Jᵀ)⁻¹ (eq. 26), n×m.
 pub fn pinv(j: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
     check_jacobian(j)?;
     let jt = j.transpose();
-    Ok(&jt * inv2(&(j * &jt))?)
+    Ok(&jt * inv_gram(&(j * &jt))?)
 }
 
 /// W⁻¹ Jᵀ (J W⁻¹ Jᵀ)⁻¹ for an SPD `w` (eq. 27; eq. 28 with W = H).
 pub fn weighted_pinv(j: &DMatrix<f64>, w: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
     check_jacobian(j)?;
     let chol = w.clone().cholesky().ok_or(AlgoError::InertiaNotPd)?;
-    let y = chol.solve(&j.transpose()); // W⁻¹ Jᵀ, n×2
+    let y = chol.solve(&j.transpose()); // W⁻¹ Jᵀ, n×m
     let m = j * &y;
-    Ok(y * inv2(&m)?)
+    Ok(y * inv_gram(&m)?)
 }
 
-/// J̄ = H⁻¹ Jᵀ (J H⁻¹ Jᵀ)⁻¹ (eq. 28), n×2.
+/// J̄ = H⁻¹ Jᵀ (J H⁻¹ Jᵀ)⁻¹ (eq. 28), n×m.
 pub fn dyn_consistent(j: &DMatrix<f64>, h: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
     weighted_pinv(j, h)
 }

@@ -1,8 +1,10 @@
-//! Forward kinematics, point Jacobians (eq. 8) and J̇q̇ of the planar arm.
+//! The planar arm's kinematics (eq. 1, eq. 8, J̇q̇), as the planar projection of the chain algorithms of
+//! [`crate::cpu::rigid`] (through [`Arm::planar`]): the planar arm is a chain of revolute joints about ẑ, and these
+//! functions keep the x, y rows.
 //!
 //! With θ_k = q_1 + … + q_k and e(θ) = [cos θ, sin θ], the joint positions are p_0 = 0,
 //! p_k = p_{k−1} + l_k e(θ_k), the tip is x = p_n, and a body point A on link i at distance d from joint i is
-//! r_A = p_{i−1} + d e(θ_i).
+//! r_A = p_{i−1} + d e(θ_i) (the chain point on body i at x = d in its frame).
 //!
 //! **Point Jacobian** (eq. 8, J_F = ∂r_A/∂q, 2×n): column j ≤ i is ẑ × (r_A − p_{j−1}) = [−(r_y − p_{j−1,y}),
 //! r_x − p_{j−1,x}]; columns j > i are zero, because joints beyond link i do not move A. The tip Jacobian J is the
@@ -11,9 +13,10 @@
 //! **J̇q̇** (the acceleration of A at q̈ = 0): with θ̇_k = q̇_1 + … + q̇_k and l'_k = l_k for k < i, l'_i = d,
 //! r̈_A|_{q̈=0} = −Σ_{k ≤ i} l'_k θ̇_k² e(θ_k).
 
-use nalgebra::{DMatrix, Vector2};
+use nalgebra::{DMatrix, DVector, Vector2};
 
-use crate::model::Model;
+use super::arm::{Arm, OnChain};
+use crate::model::{ChainPoint, Model};
 use crate::util::InputError;
 
 /// A point on the body: `link` counted from 0 in code (from 1 in the CLI), `dist` metres from that link's joint
@@ -96,26 +99,38 @@ pub fn absolute_angles(q: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+impl OnChain for BodyPoint {
+    /// Link k's body, x = dist in its frame.
+    fn chain_point(&self) -> ChainPoint {
+        ChainPoint {
+            body: self.link,
+            offset: [self.dist, 0.0, 0.0],
+        }
+    }
+}
+
+impl From<BodyPoint> for ChainPoint {
+    fn from(p: BodyPoint) -> ChainPoint {
+        p.chain_point()
+    }
+}
+
+fn v2(v: DVector<f64>) -> Vector2<f64> {
+    Vector2::new(v[0], v[1])
+}
+
 /// Joint positions p_0 = 0, …, p_n (p_n is the tip).
 pub fn joint_positions(model: &Model, q: &[f64]) -> Vec<Vector2<f64>> {
-    let theta = absolute_angles(q);
-    let mut p = Vec::with_capacity(model.n() + 1);
-    p.push(Vector2::zeros());
-    for (k, link) in model.links.iter().enumerate() {
-        let next = p[k] + link.length * dir(theta[k]);
-        p.push(next);
-    }
+    let arm = Arm::planar(model);
+    let fr = arm.frames(q);
+    let mut p: Vec<Vector2<f64>> = fr.pos.iter().map(|o| Vector2::new(o.x, o.y)).collect();
+    p.push(v2(arm.tip(q)));
     p
 }
 
-/// Position of a body point.
-pub fn point(model: &Model, q: &[f64], at: BodyPoint) -> Vector2<f64> {
-    let theta = absolute_angles(q);
-    let mut r = Vector2::zeros();
-    for k in 0..at.link {
-        r += model.links[k].length * dir(theta[k]);
-    }
-    r + at.dist * dir(theta[at.link])
+/// Position of a body point (or of any chain point of the planar arm).
+pub fn point(model: &Model, q: &[f64], at: impl Into<ChainPoint>) -> Vector2<f64> {
+    v2(Arm::planar(model).point(q, at.into()))
 }
 
 /// End-effector position x = f(q) (eq. 1).
@@ -124,40 +139,26 @@ pub fn tip(model: &Model, q: &[f64]) -> Vector2<f64> {
 }
 
 /// Point Jacobian J_F(q, A) (eq. 8), 2×n, zero beyond the point's link.
-pub fn point_jacobian(model: &Model, q: &[f64], at: BodyPoint) -> DMatrix<f64> {
-    let p = joint_positions(model, q);
-    let r = point(model, q, at);
-    let mut jac = DMatrix::zeros(2, model.n());
-    for j in 0..=at.link {
-        let rel = r - p[j];
-        jac[(0, j)] = -rel.y;
-        jac[(1, j)] = rel.x;
-    }
-    jac
+pub fn point_jacobian(model: &Model, q: &[f64], at: impl Into<ChainPoint>) -> DMatrix<f64> {
+    Arm::planar(model).point_jacobian(q, at.into())
 }
 
 /// Tip Jacobian J = ∂x/∂q (eq. 2), 2×n.
 pub fn jacobian(model: &Model, q: &[f64]) -> DMatrix<f64> {
-    point_jacobian(model, q, BodyPoint::tip(model))
+    Arm::planar(model).jacobian(q)
 }
 
 /// J̇_A q̇ of a body point: its acceleration when q̈ = 0.
-pub fn point_jdot_qdot(model: &Model, q: &[f64], qd: &[f64], at: BodyPoint) -> Vector2<f64> {
-    let theta = absolute_angles(q);
-    let theta_d = absolute_angles(qd);
-    let mut a = Vector2::zeros();
-    for k in 0..=at.link {
-        let len = if k == at.link {
-            at.dist
-        } else {
-            model.links[k].length
-        };
-        a -= len * theta_d[k] * theta_d[k] * dir(theta[k]);
-    }
-    a
+pub fn point_jdot_qdot(
+    model: &Model,
+    q: &[f64],
+    qd: &[f64],
+    at: impl Into<ChainPoint>,
+) -> Vector2<f64> {
+    v2(Arm::planar(model).point_jdot_qdot(q, qd, at.into()))
 }
 
 /// J̇q̇ of the tip (used by the controller, eq. 33).
 pub fn jdot_qdot(model: &Model, q: &[f64], qd: &[f64]) -> Vector2<f64> {
-    point_jdot_qdot(model, q, qd, BodyPoint::tip(model))
+    v2(Arm::planar(model).jdot_qdot(q, qd))
 }

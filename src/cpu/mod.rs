@@ -11,6 +11,7 @@
 //! - [`integrate`]: fixed-step RK4 with the input held over the step.
 //! - [`ik`]: the redundant space 𝒜: grids over q1…q_{n−2} and the two-link closure of the last two joints.
 
+pub mod arm;
 pub mod control;
 pub mod dynamics;
 pub mod ik;
@@ -18,6 +19,7 @@ pub mod integrate;
 pub mod inverse;
 pub mod kinematics;
 pub mod measures;
+pub mod rigid;
 
 pub use kinematics::BodyPoint;
 

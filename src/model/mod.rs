@@ -12,6 +12,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::util::InputError;
 
+pub mod chain;
+pub mod urdf;
+
+pub use chain::{Chain, ChainPoint};
+
 /// One rigid link, from its joint to the next joint.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -278,6 +283,64 @@ impl Model {
             .into());
         }
         Model::from_toml_file(path)
+    }
+
+    /// The arm as a spatial chain (`chain`): n revolute joints about ẑ, link k's frame at joint k with its x axis
+    /// along the link (joint k+1 at x = l_k), the centre of mass at x = l_c,k with the tensor diag(0, I_k, I_k) (a
+    /// rod along x; only I_zz acts in the plane), the payload a point mass merged into the last body at x = l_n,
+    /// the tip at x = l_n on the last link, friction as joint damping and gravity −g ŷ.
+    pub fn chain(&self) -> Chain {
+        use glam::{DAffine3, DMat3, DVec3};
+        let n = self.n();
+        let joints = (0..n)
+            .map(|k| chain::Joint {
+                name: format!("joint{}", k + 1),
+                kind: chain::JointKind::Revolute,
+                continuous: true,
+                origin: match k {
+                    0 => DAffine3::IDENTITY,
+                    _ => DAffine3::from_translation(DVec3::new(self.links[k - 1].length, 0.0, 0.0)),
+                },
+                axis: DVec3::Z,
+                damping: self.links[k].friction,
+                limits: None,
+            })
+            .collect();
+        let mut bodies: Vec<chain::RigidInertia> = self
+            .links
+            .iter()
+            .map(|l| chain::RigidInertia {
+                mass: l.mass,
+                com: DVec3::new(l.com, 0.0, 0.0),
+                inertia: DMat3::from_diagonal(DVec3::new(0.0, l.inertia, l.inertia)),
+            })
+            .collect();
+        let end = DVec3::new(self.links[n - 1].length, 0.0, 0.0);
+        if self.payload != 0.0 {
+            let payload = chain::RigidInertia {
+                mass: self.payload,
+                com: end,
+                inertia: DMat3::ZERO,
+            };
+            bodies[n - 1] = bodies[n - 1].combined(&payload);
+        }
+        let links = (0..n)
+            .map(|k| chain::LinkFrame {
+                name: format!("{}", k + 1),
+                body: Some(k),
+                placement: DAffine3::IDENTITY,
+                mass: self.links[k].mass,
+            })
+            .collect();
+        Chain {
+            name: "planar".into(),
+            joints,
+            bodies,
+            links,
+            tip: format!("{n}"),
+            tip_placement: DAffine3::from_translation(end),
+            gravity: DVec3::new(0.0, -self.gravity, 0.0),
+        }
     }
 
     /// The arm in the TOML format that [`Model::from_toml_str`] reads (used to record inputs next to outputs).

@@ -68,6 +68,7 @@ impl Study {
     ) -> SimConfig {
         SimConfig {
             arm: cfg.arm.clone(),
+            tip: None,
             dt: cfg.dt,
             duration: cfg.duration,
             inverse: inv,

@@ -1,5 +1,8 @@
 //! What a simulation is asked to do: [`SimConfig`] (the `--config` TOML file of `simulate`, every key documented in
-//! the README), its parts, and the paper's two scenarios as presets.
+//! the README), its parts, and the presets: the paper's two scenarios and the Panda's hold.
+//!
+//! One format for both arm families: `SimConfig<D>` with D = 2 (planar arms, the default) or D = 3 (URDF arms),
+//! the dimension of every point and force in the file. [`AnySimConfig`] reads a file and picks D from its `arm`.
 //!
 //! The controller's settings are one [`ControllerConfig`], shared with the Monte Carlo studies; the file spells
 //! them as top-level keys. `SimConfigFile` is the file's exact layout (key order, defaults, unknown keys
@@ -45,16 +48,21 @@ pub struct Initial {
     pub qd: Option<Vec<f64>>,
 }
 
-/// The desired end-effector motion.
+/// The desired end-effector motion (D coordinates per point).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
-pub enum TrajectorySpec {
+pub enum TrajectorySpec<const D: usize = 2> {
     /// Hold a point.
-    Hold { point: [f64; 2] },
+    Hold {
+        #[serde(with = "crate::util::array")]
+        point: [f64; D],
+    },
     /// A straight line with a trapezoidal velocity profile (|ẍ| = accel, |ẋ| ≤ vmax), moving from `start` s.
     Line {
-        from: [f64; 2],
-        to: [f64; 2],
+        #[serde(with = "crate::util::array")]
+        from: [f64; D],
+        #[serde(with = "crate::util::array")]
+        to: [f64; D],
         start: f64,
         accel: f64,
         vmax: f64,
@@ -64,9 +72,10 @@ pub enum TrajectorySpec {
 /// A force F₀ at a body point, on from `on` (s) until `off` (s, never if absent).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ForceSpec {
+pub struct ForceSpec<const D: usize = 2> {
     pub at: String,
-    pub force: [f64; 2],
+    #[serde(with = "crate::util::array")]
+    pub force: [f64; D],
     #[serde(default)]
     pub on: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -102,9 +111,11 @@ fn default_dt() -> f64 {
 
 /// A simulation, as written in a `--config` TOML file (every key is documented in the README).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(from = "SimConfigFile", into = "SimConfigFile")]
-pub struct SimConfig {
+#[serde(from = "SimConfigFile<D>", into = "SimConfigFile<D>")]
+pub struct SimConfig<const D: usize = 2> {
     pub arm: String,
+    /// The tip link of a URDF arm (default: the preset's, or the file's only leaf link).
+    pub tip: Option<String>,
     pub dt: f64,
     pub duration: f64,
     pub inverse: InverseName,
@@ -112,8 +123,8 @@ pub struct SimConfig {
     /// Gains, K, φ̇, ∇S and friction compensation.
     pub controller: ControllerConfig,
     pub initial: Initial,
-    pub trajectory: TrajectorySpec,
-    pub forces: Vec<ForceSpec>,
+    pub trajectory: TrajectorySpec<D>,
+    pub forces: Vec<ForceSpec<D>>,
     /// The points of S; default: the first force's point with weight 1.
     pub optimise: Vec<OptimisePoint>,
     pub gain: Vec<GainStep>,
@@ -122,9 +133,11 @@ pub struct SimConfig {
 /// The layout of a simulation's TOML file (the keys of [`SimConfig`], the controller's at the top level).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename = "SimConfig", deny_unknown_fields)]
-struct SimConfigFile {
+struct SimConfigFile<const D: usize> {
     #[serde(default = "default_arm")]
     arm: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    tip: Option<String>,
     #[serde(default = "default_dt")]
     dt: f64,
     duration: f64,
@@ -146,19 +159,20 @@ struct SimConfigFile {
     #[serde(default = "ControllerConfig::default_phi_dot")]
     phi_dot: PhiDot,
     initial: Initial,
-    trajectory: TrajectorySpec,
+    trajectory: TrajectorySpec<D>,
     #[serde(default)]
-    forces: Vec<ForceSpec>,
+    forces: Vec<ForceSpec<D>>,
     #[serde(default)]
     optimise: Vec<OptimisePoint>,
     #[serde(default)]
     gain: Vec<GainStep>,
 }
 
-impl From<SimConfigFile> for SimConfig {
-    fn from(f: SimConfigFile) -> Self {
+impl<const D: usize> From<SimConfigFile<D>> for SimConfig<D> {
+    fn from(f: SimConfigFile<D>) -> Self {
         SimConfig {
             arm: f.arm,
+            tip: f.tip,
             dt: f.dt,
             duration: f.duration,
             inverse: f.inverse,
@@ -181,11 +195,12 @@ impl From<SimConfigFile> for SimConfig {
     }
 }
 
-impl From<SimConfig> for SimConfigFile {
-    fn from(c: SimConfig) -> Self {
+impl<const D: usize> From<SimConfig<D>> for SimConfigFile<D> {
+    fn from(c: SimConfig<D>) -> Self {
         let ctl = c.controller;
         SimConfigFile {
             arm: c.arm,
+            tip: c.tip,
             dt: c.dt,
             duration: c.duration,
             inverse: c.inverse,
@@ -211,6 +226,7 @@ impl SimConfig {
     pub fn paper_hold() -> SimConfig {
         SimConfig {
             arm: "paper".into(),
+            tip: None,
             dt: 1e-3,
             duration: 5.0,
             inverse: InverseName::Dyn,
@@ -253,8 +269,84 @@ impl SimConfig {
             ..SimConfig::paper_hold()
         }
     }
+}
 
-    pub fn from_toml(text: &str, origin: &str) -> anyhow::Result<SimConfig> {
+impl<const D: usize> SimConfig<D> {
+    pub fn from_toml(text: &str, origin: &str) -> anyhow::Result<SimConfig<D>> {
         toml::from_str(text).map_err(|e| anyhow::anyhow!("{origin}: {}", e.to_string().trim()))
+    }
+}
+
+impl SimConfig<3> {
+    /// The Panda's ready pose q = [0, −π/4, 0, −3π/4, 0, π/2, π/4].
+    pub const PANDA_READY: [f64; 7] = [
+        0.0,
+        -std::f64::consts::FRAC_PI_4,
+        0.0,
+        -3.0 * std::f64::consts::FRAC_PI_4,
+        0.0,
+        std::f64::consts::FRAC_PI_2,
+        std::f64::consts::FRAC_PI_4,
+    ];
+
+    /// `panda-hold`: the Panda at its ready pose holding its tip (`point`, the tip position there), 50 N pushing
+    /// on `panda_link4` (at its frame's origin, along +y, across the arm's plane) from 0.2 s, k_g = −20 from
+    /// 1.5 s, 3 s; J̄, the default gains.
+    pub fn panda_hold(point: [f64; 3]) -> SimConfig<3> {
+        SimConfig {
+            arm: "panda".into(),
+            tip: None,
+            dt: 1e-3,
+            duration: 3.0,
+            inverse: InverseName::Dyn,
+            weights: None,
+            controller: ControllerConfig::default(),
+            initial: Initial {
+                q: Some(Self::PANDA_READY.to_vec()),
+                ..Initial::default()
+            },
+            trajectory: TrajectorySpec::Hold { point },
+            forces: vec![ForceSpec {
+                at: "panda_link4:0,0,0".into(),
+                force: [0.0, 50.0, 0.0],
+                on: 0.2,
+                off: None,
+            }],
+            optimise: Vec::new(),
+            gain: vec![GainStep { t: 1.5, kg: -20.0 }],
+        }
+    }
+}
+
+/// A simulation config of either arm family, told apart by its `arm` key (a URDF preset or `.urdf` file, or a
+/// planar arm).
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnySimConfig {
+    Planar(SimConfig),
+    Spatial(SimConfig<3>),
+}
+
+impl AnySimConfig {
+    /// Reads a config file's text; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &str) -> anyhow::Result<AnySimConfig> {
+        let table: toml::Table = toml::from_str(text)
+            .map_err(|e| anyhow::anyhow!("{origin}: {}", e.to_string().trim()))?;
+        let spatial = table
+            .get("arm")
+            .and_then(|a| a.as_str())
+            .is_some_and(crate::model::urdf::is_urdf_spec);
+        Ok(if spatial {
+            AnySimConfig::Spatial(SimConfig::from_toml(text, origin)?)
+        } else {
+            AnySimConfig::Planar(SimConfig::from_toml(text, origin)?)
+        })
+    }
+
+    /// The config's inverse.
+    pub fn set_inverse(&mut self, inverse: InverseName) {
+        match self {
+            AnySimConfig::Planar(c) => c.inverse = inverse,
+            AnySimConfig::Spatial(c) => c.inverse = inverse,
+        }
     }
 }

@@ -2,15 +2,22 @@
 
 use super::run::Row;
 
-/// The CSV of logged rows: t, q1…qn, qd1…qdn, x, y, ex, ey, e_norm, s, tau1…taun.
-pub fn csv(rows: &[Row], n: usize) -> String {
+/// The CSV of logged rows: t, q1…qn, qd1…qdn, x, y[, z], ex, ey[, ez], e_norm, s, tau1…taun, for a task of
+/// dimension d (2 or 3).
+pub fn csv(rows: &[Row], n: usize, d: usize) -> String {
     let mut out = String::from("t");
     for prefix in ["q", "qd"] {
         for i in 1..=n {
             out += &format!(",{prefix}{i}");
         }
     }
-    out += ",x,y,ex,ey,e_norm,s";
+    let axes = &["x", "y", "z"][..d];
+    for prefix in ["", "e"] {
+        for a in axes {
+            out += &format!(",{prefix}{a}");
+        }
+    }
+    out += ",e_norm,s";
     for i in 1..=n {
         out += &format!(",tau{i}");
     }

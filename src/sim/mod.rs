@@ -24,10 +24,11 @@ pub use self::csv::csv;
 /// Kept at its old path: gains are part of the shared [`crate::cpu::control::ControllerConfig`].
 pub use crate::cpu::control::Gain;
 pub use config::{
-    ForceSpec, GainStep, Initial, InverseName, OptimisePoint, SimConfig, TrajectorySpec,
+    AnySimConfig, ForceSpec, GainStep, Initial, InverseName, OptimisePoint, SimConfig,
+    TrajectorySpec,
 };
 pub use run::{run, Diverged, Divergence, Row, Sample, SimResult};
-pub use system::{step_at, Sim, StepForce, Switch};
+pub use system::{step_at, Sim, SimArm, StepForce, Switch};
 pub use trajectory::Trajectory;
 
 /// Joint speed (rad/s) past which a run counts as diverged.

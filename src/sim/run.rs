@@ -5,21 +5,21 @@
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use super::system::Sim;
+use super::system::{Sim, SimArm};
 use super::MAX_SPEED;
 use crate::cpu::control::ControlOut;
-use crate::cpu::dynamics::{external_torque, forward_dynamics};
+use crate::cpu::dynamics::on_chain;
 use crate::cpu::integrate::rk4_step;
 use crate::cpu::AlgoError;
 
-/// One logged instant.
+/// One logged instant (x and e with the task's D coordinates).
 #[derive(Debug, Clone, Serialize)]
 pub struct Row {
     pub t: f64,
     pub q: Vec<f64>,
     pub qd: Vec<f64>,
-    pub x: [f64; 2],
-    pub e: [f64; 2],
+    pub x: Vec<f64>,
+    pub e: Vec<f64>,
     pub e_norm: f64,
     pub s: f64,
     pub tau: Vec<f64>,
@@ -135,7 +135,14 @@ struct Log {
 
 impl Log {
     /// Records the state at the start of step k (the last step also as the "end" sample).
-    fn record(&mut self, sim: &Sim, k: usize, q: &[f64], qd: &[f64], out: &ControlOut) {
+    fn record<const D: usize, A: SimArm<D>>(
+        &mut self,
+        sim: &Sim<D, A>,
+        k: usize,
+        q: &[f64],
+        qd: &[f64],
+        out: &ControlOut<D>,
+    ) {
         let t = k as f64 * sim.dt;
         let last = k == sim.steps;
         let e_norm = out.e.norm();
@@ -160,8 +167,8 @@ impl Log {
                 t,
                 q: q.to_vec(),
                 qd: qd.to_vec(),
-                x: [out.x.x, out.x.y],
-                e: [out.e.x, out.e.y],
+                x: out.x.as_slice().to_vec(),
+                e: out.e.as_slice().to_vec(),
                 e_norm,
                 s: out.s,
                 tau: out.tau.iter().copied().collect(),
@@ -186,17 +193,18 @@ impl Log {
 }
 
 /// One RK4 step from (q, q̇) under τ and Σ J_Fᵀ F₀ held from the start of step k.
-fn advance(
-    sim: &Sim,
+fn advance<const D: usize, A: SimArm<D>>(
+    sim: &Sim<D, A>,
     k: usize,
     q: &[f64],
     qd: &[f64],
     tau: &DVector<f64>,
 ) -> Result<(Vec<f64>, Vec<f64>), AlgoError> {
-    let model = &sim.model;
-    let held = tau + external_torque(model, q, &sim.forces_at(k));
+    let arm = &sim.arm;
+    let held = tau + arm.external_torque(q, &on_chain(&sim.forces_at(k)));
     rk4_step(q, qd, sim.dt, |x, v| {
-        forward_dynamics(model, x, v, &held, &[]).map(|a| a.as_slice().to_vec())
+        arm.forward_dynamics(x, v, &held, &[])
+            .map(|a| a.as_slice().to_vec())
     })
 }
 
@@ -212,7 +220,7 @@ fn check_state(q: &[f64], qd: &[f64]) -> Option<Divergence> {
 }
 
 /// Runs the simulation, logging every `every`-th step (and the last state).
-pub fn run(sim: &Sim, every: usize) -> SimResult {
+pub fn run<const D: usize, A: SimArm<D>>(sim: &Sim<D, A>, every: usize) -> SimResult {
     let (mut q, mut qd) = (sim.q0.clone(), sim.qd0.clone());
     let mut log = Log {
         every: every.max(1),
@@ -227,7 +235,7 @@ pub fn run(sim: &Sim, every: usize) -> SimResult {
     let diverged = loop {
         let t = k as f64 * sim.dt;
         let r = sim.trajectory.at(t);
-        let out = match sim.controller.torque(&sim.model, &q, &qd, &r, sim.kg(k)) {
+        let out = match sim.controller.torque(&sim.arm, &q, &qd, &r, sim.kg(k)) {
             Ok(o) => o,
             Err(e) => break Some(Diverged::new(t, k, e.into())),
         };

@@ -1,19 +1,26 @@
 //! The resolved system of a simulation: [`Sim`], a [`SimConfig`] checked key by key (errors name the key) and
 //! turned into the arm, the controller, the reference, the forces and k_g schedules in steps, and the switch
 //! times at which the run samples its state.
+//!
+//! `Sim<D, A>` holds either arm family: a planar [`Model`] (D = 2, the default; [`Sim::new`]) or a
+//! [`UrdfArm`] (D = 3; [`Sim::new_spatial`]), through [`SimArm`], which says how the family reads its points
+//! and its initial state. The algorithms see the resolved [`Arm`] only.
 
 use anyhow::{bail, Context};
-use nalgebra::Vector2;
+use nalgebra::SVector;
 use serde::Serialize;
 
 use super::config::{InverseName, SimConfig};
 use super::trajectory::Trajectory;
+use crate::cpu::arm::{Arm, OnChain, Task};
 use crate::cpu::control::{Controller, WeightedPoint};
 use crate::cpu::dynamics::PointForce;
-use crate::cpu::ik::{solve_last_two, Branch};
+use crate::cpu::ik::{damped_least_squares, solve_last_two, Branch};
 use crate::cpu::inverse::Inverse;
 use crate::cpu::kinematics::BodyPoint;
-use crate::model::Model;
+use crate::model::urdf::UrdfArm;
+use crate::model::{ChainPoint, Model};
+use crate::util::InputError;
 
 /// A switch of the schedules: its time, its step and what it does.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
@@ -24,20 +31,109 @@ pub struct Switch {
 }
 
 /// A force of a resolved simulation: (point, force, first step on, first step off).
-pub type StepForce = (BodyPoint, Vector2<f64>, usize, usize);
+pub type StepForce<const D: usize = 2, P = BodyPoint> = (P, SVector<f64, D>, usize, usize);
+
+/// An arm family a simulation runs: how it loads, its body points and its initial state.
+pub trait SimArm<const D: usize>: Clone + std::fmt::Debug + Sized {
+    /// A body point as the config names it.
+    type Point: OnChain + Copy + std::fmt::Debug + PartialEq + Serialize;
+    /// The arm of the config's `arm` (and `tip`) keys.
+    fn load(cfg: &SimConfig<D>) -> anyhow::Result<Self>;
+    /// The chain and its task.
+    fn arm(&self) -> Arm;
+    /// A body point of the config (`LINK:DIST` planar, `LINK:X,Y,Z` spatial).
+    fn point(&self, spec: &str) -> Result<Self::Point, InputError>;
+    /// q0 from `initial`, the tip starting at x0.
+    fn initial_q(
+        &self,
+        arm: &Arm,
+        cfg: &SimConfig<D>,
+        x0: SVector<f64, D>,
+    ) -> anyhow::Result<Vec<f64>>;
+}
+
+impl SimArm<2> for Model {
+    type Point = BodyPoint;
+
+    fn load(cfg: &SimConfig) -> anyhow::Result<Model> {
+        Model::from_spec(&cfg.arm).map_err(|e| InputError::in_config(e, "arm"))
+    }
+
+    fn arm(&self) -> Arm {
+        Arm::planar(self)
+    }
+
+    fn point(&self, spec: &str) -> Result<BodyPoint, InputError> {
+        BodyPoint::parse(spec, self)
+    }
+
+    fn initial_q(&self, _: &Arm, cfg: &SimConfig, x0: SVector<f64, 2>) -> anyhow::Result<Vec<f64>> {
+        planar_initial_q(cfg, self, x0)
+    }
+}
+
+impl SimArm<3> for UrdfArm {
+    type Point = ChainPoint;
+
+    fn load(cfg: &SimConfig<3>) -> anyhow::Result<UrdfArm> {
+        let arm = UrdfArm::from_spec(&cfg.arm, cfg.tip.as_deref());
+        arm.map_err(|e| InputError::in_config(e.into(), "arm"))
+    }
+
+    fn arm(&self) -> Arm {
+        Arm {
+            chain: self.chain.clone(),
+            task: Task::Position,
+        }
+    }
+
+    fn point(&self, spec: &str) -> Result<ChainPoint, InputError> {
+        crate::cpu::arm::parse_link_point("at", spec, &self.chain)
+    }
+
+    fn initial_q(
+        &self,
+        arm: &Arm,
+        cfg: &SimConfig<3>,
+        x0: SVector<f64, 3>,
+    ) -> anyhow::Result<Vec<f64>> {
+        let n = arm.n();
+        let Some(q) = &cfg.initial.q else {
+            bail!("initial.q: a URDF arm starts from initial.q ({n} joint values; q_free is for planar arms)");
+        };
+        if cfg.initial.q_free.is_some() {
+            bail!("initial: give exactly one of q or q_free");
+        }
+        if q.len() != n || q.iter().any(|v| !v.is_finite()) {
+            bail!("initial.q = {q:?}: {n} finite joint values needed");
+        }
+        // start on the trajectory: project q onto x(q) = x0 if it is not there already
+        let target = nalgebra::DVector::from_column_slice(x0.as_slice());
+        damped_least_squares(arm, q, &target).map_err(|f| {
+            anyhow::anyhow!(
+                "initial.q = {q:?}: the trajectory's start {:?} is out of reach from it (damped least squares \
+                 stopped {:.3e} m away)",
+                x0.as_slice(),
+                f.residual
+            )
+        })
+    }
+}
 
 /// A validated, resolved simulation.
 #[derive(Debug, Clone)]
-pub struct Sim {
-    pub model: Model,
+pub struct Sim<const D: usize = 2, A: SimArm<D> = Model> {
+    pub model: A,
+    /// The chain and its task, as the algorithms take them.
+    pub arm: Arm,
     pub dt: f64,
     pub steps: usize,
-    pub controller: Controller,
+    pub controller: Controller<D, A::Point>,
     pub q0: Vec<f64>,
     pub qd0: Vec<f64>,
-    pub trajectory: Trajectory,
+    pub trajectory: Trajectory<D>,
     /// (point, force, first step on, first step off).
-    pub forces: Vec<StepForce>,
+    pub forces: Vec<StepForce<D, A::Point>>,
     /// (first step, k_g), in order.
     pub gains: Vec<(usize, f64)>,
     pub switches: Vec<Switch>,
@@ -49,10 +145,25 @@ pub fn step_at(t: f64, dt: f64) -> usize {
 }
 
 impl Sim {
+    /// A planar arm's simulation.
     pub fn new(cfg: &SimConfig) -> anyhow::Result<Sim> {
-        let model =
-            Model::from_spec(&cfg.arm).map_err(|e| crate::util::InputError::in_config(e, "arm"))?;
-        let n = model.n();
+        Sim::build(cfg)
+    }
+}
+
+impl Sim<3, UrdfArm> {
+    /// A URDF arm's simulation.
+    pub fn new_spatial(cfg: &SimConfig<3>) -> anyhow::Result<Sim<3, UrdfArm>> {
+        Sim::build(cfg)
+    }
+}
+
+impl<const D: usize, A: SimArm<D>> Sim<D, A> {
+    /// Resolves a config of this family.
+    pub fn build(cfg: &SimConfig<D>) -> anyhow::Result<Sim<D, A>> {
+        let model = A::load(cfg)?;
+        let arm = model.arm();
+        let n = arm.n();
         for (key, v) in [("dt", cfg.dt), ("duration", cfg.duration)] {
             if !v.is_finite() || v <= 0.0 {
                 bail!("{key} = {v}: must be a finite number > 0 (s)");
@@ -65,7 +176,7 @@ impl Sim {
         let gains = gains(cfg)?;
         let controller = cfg.controller.controller(n, inverse, points)?;
         let trajectory = Trajectory::new(&cfg.trajectory)?;
-        let q0 = initial_q(cfg, &model, trajectory.at(0.0).x)?;
+        let q0 = model.initial_q(&arm, cfg, trajectory.at(0.0).x)?;
         let qd0 = match &cfg.initial.qd {
             Some(v) if v.len() != n || v.iter().any(|x| !x.is_finite()) => {
                 bail!("initial.qd = {v:?}: {n} finite speeds needed")
@@ -75,6 +186,7 @@ impl Sim {
         };
         Ok(Sim {
             model,
+            arm,
             dt: cfg.dt,
             steps,
             controller,
@@ -97,7 +209,7 @@ impl Sim {
     }
 
     /// The external forces acting during step k.
-    pub fn forces_at(&self, k: usize) -> Vec<PointForce> {
+    pub fn forces_at(&self, k: usize) -> Vec<PointForce<D, A::Point>> {
         self.forces
             .iter()
             .filter(|(_, _, on, off)| *on <= k && k < *off)
@@ -106,7 +218,7 @@ impl Sim {
     }
 }
 
-fn inverse(cfg: &SimConfig, n: usize) -> anyhow::Result<Inverse> {
+fn inverse<const D: usize>(cfg: &SimConfig<D>, n: usize) -> anyhow::Result<Inverse> {
     Ok(match cfg.inverse {
         InverseName::Pinv => Inverse::Pinv,
         InverseName::Dyn => Inverse::Dyn,
@@ -124,11 +236,20 @@ fn inverse(cfg: &SimConfig, n: usize) -> anyhow::Result<Inverse> {
 }
 
 /// A body point of the config, its key in the message.
-fn point(model: &Model, key: String, spec: &str) -> anyhow::Result<BodyPoint> {
-    BodyPoint::parse(spec, model).map_err(|e| crate::util::InputError::in_config(e.into(), &key))
+fn point<const D: usize, A: SimArm<D>>(
+    model: &A,
+    key: String,
+    spec: &str,
+) -> anyhow::Result<A::Point> {
+    model
+        .point(spec)
+        .map_err(|e| InputError::in_config(e.into(), &key))
 }
 
-fn forces(cfg: &SimConfig, model: &Model) -> anyhow::Result<Vec<StepForce>> {
+fn forces<const D: usize, A: SimArm<D>>(
+    cfg: &SimConfig<D>,
+    model: &A,
+) -> anyhow::Result<Vec<StepForce<D, A::Point>>> {
     let mut forces = Vec::new();
     for (i, f) in cfg.forces.iter().enumerate() {
         let at = point(model, format!("forces[{i}].at"), &f.at)?;
@@ -145,22 +266,17 @@ fn forces(cfg: &SimConfig, model: &Model) -> anyhow::Result<Vec<StepForce>> {
             Some(o) => step_at(o, cfg.dt),
             None => usize::MAX,
         };
-        forces.push((
-            at,
-            Vector2::new(f.force[0], f.force[1]),
-            step_at(f.on, cfg.dt),
-            off,
-        ));
+        forces.push((at, SVector::from(f.force), step_at(f.on, cfg.dt), off));
     }
     Ok(forces)
 }
 
 /// The points of S: `optimise`, or the first force's point with weight 1.
-fn optimised_points(
-    cfg: &SimConfig,
-    model: &Model,
-    forces: &[StepForce],
-) -> anyhow::Result<Vec<WeightedPoint>> {
+fn optimised_points<const D: usize, A: SimArm<D>>(
+    cfg: &SimConfig<D>,
+    model: &A,
+    forces: &[StepForce<D, A::Point>],
+) -> anyhow::Result<Vec<WeightedPoint<A::Point>>> {
     if cfg.optimise.is_empty() {
         return Ok(forces
             .first()
@@ -186,7 +302,7 @@ fn optimised_points(
         .collect()
 }
 
-fn gains(cfg: &SimConfig) -> anyhow::Result<Vec<(usize, f64)>> {
+fn gains<const D: usize>(cfg: &SimConfig<D>) -> anyhow::Result<Vec<(usize, f64)>> {
     let mut gains = Vec::new();
     for (i, g) in cfg.gain.iter().enumerate() {
         if !g.t.is_finite() || g.t < 0.0 || !g.kg.is_finite() {
@@ -204,8 +320,13 @@ fn gains(cfg: &SimConfig) -> anyhow::Result<Vec<(usize, f64)>> {
     Ok(gains)
 }
 
-/// q0: `initial.q`, or `initial.q_free` with the last two joints solved onto the trajectory's start x0.
-fn initial_q(cfg: &SimConfig, model: &Model, x0: Vector2<f64>) -> anyhow::Result<Vec<f64>> {
+/// q0 of a planar arm: `initial.q`, or `initial.q_free` with the last two joints solved onto the trajectory's
+/// start x0.
+fn planar_initial_q(
+    cfg: &SimConfig,
+    model: &Model,
+    x0: SVector<f64, 2>,
+) -> anyhow::Result<Vec<f64>> {
     let n = model.n();
     match (&cfg.initial.q, &cfg.initial.q_free) {
         (Some(q), None) => {
@@ -240,7 +361,7 @@ fn initial_q(cfg: &SimConfig, model: &Model, x0: Vector2<f64>) -> anyhow::Result
 }
 
 /// The switches of the schedules within the run, in step order.
-fn switches(cfg: &SimConfig, steps: usize) -> Vec<Switch> {
+fn switches<const D: usize>(cfg: &SimConfig<D>, steps: usize) -> Vec<Switch> {
     let mut switches = Vec::new();
     for (i, f) in cfg.forces.iter().enumerate() {
         switches.push(Switch {

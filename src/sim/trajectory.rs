@@ -1,19 +1,19 @@
 //! The desired end-effector motion as a function of time: a held point, or a straight line with a trapezoidal
-//! velocity profile (a triangle when the line is too short to reach vmax).
+//! velocity profile (a triangle when the line is too short to reach vmax), in D = 2 or 3 dimensions.
 
 use anyhow::bail;
-use nalgebra::Vector2;
+use nalgebra::SVector;
 
 use super::config::TrajectorySpec;
 use crate::cpu::control::TaskRef;
 
 /// The desired motion, evaluated at any time.
 #[derive(Debug, Clone)]
-pub enum Trajectory {
-    Hold(Vector2<f64>),
+pub enum Trajectory<const D: usize = 2> {
+    Hold(SVector<f64, D>),
     Line {
-        from: Vector2<f64>,
-        dir: Vector2<f64>,
+        from: SVector<f64, D>,
+        dir: SVector<f64, D>,
         length: f64,
         start: f64,
         accel: f64,
@@ -24,13 +24,13 @@ pub enum Trajectory {
     },
 }
 
-impl Trajectory {
-    pub(crate) fn new(spec: &TrajectorySpec) -> anyhow::Result<Trajectory> {
-        let v2 = |a: [f64; 2], key: &str| -> anyhow::Result<Vector2<f64>> {
+impl<const D: usize> Trajectory<D> {
+    pub(crate) fn new(spec: &TrajectorySpec<D>) -> anyhow::Result<Trajectory<D>> {
+        let v2 = |a: [f64; D], key: &str| -> anyhow::Result<SVector<f64, D>> {
             if !a.iter().all(|v| v.is_finite()) {
                 bail!("trajectory.{key} = {a:?}: not finite");
             }
-            Ok(Vector2::new(a[0], a[1]))
+            Ok(SVector::from(a))
         };
         Ok(match spec {
             TrajectorySpec::Hold { point } => Trajectory::Hold(v2(*point, "point")?),
@@ -54,7 +54,7 @@ impl Trajectory {
                 let dir = if length > 0.0 {
                     (b - a) / length
                 } else {
-                    Vector2::zeros()
+                    SVector::zeros()
                 };
                 // trapezoid, or a triangle when the line is too short to reach vmax
                 let (vpeak, t_acc, t_cruise) = if length >= vmax * vmax / accel {
@@ -78,12 +78,12 @@ impl Trajectory {
     }
 
     /// x_d, ẋ_d, ẍ_d at time t.
-    pub fn at(&self, t: f64) -> TaskRef {
+    pub fn at(&self, t: f64) -> TaskRef<D> {
         match *self {
             Trajectory::Hold(p) => TaskRef {
                 x: p,
-                xd: Vector2::zeros(),
-                xdd: Vector2::zeros(),
+                xd: SVector::zeros(),
+                xdd: SVector::zeros(),
             },
             Trajectory::Line {
                 from,

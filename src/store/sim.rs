@@ -160,7 +160,7 @@ pub fn write_run(
     };
     write_atomic(
         &dir.join("trajectory.csv"),
-        csv(&w.result.rows, w.sim.model.n()).as_bytes(),
+        csv(&w.result.rows, w.sim.model.n(), 2).as_bytes(),
     )?;
     write_atomic(&dir.join("config.toml"), toml::to_string(cfg)?.as_bytes())?;
     write_sorted_json(&dir.join("summary.json"), &run_summary(cfg, &w))?;

@@ -6,6 +6,26 @@ use anyhow::bail;
 pub mod atomic;
 pub use atomic::{write_atomic, AtomicDir, OutputExists};
 
+/// serde for `[f64; D]` of any D (serde itself implements fixed sizes only): a sequence of D numbers, and a
+/// message naming D when a file has another count. Use with `#[serde(with = "crate::util::array")]`.
+pub mod array {
+    use serde::de::Error;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer, const D: usize>(a: &[f64; D], s: S) -> Result<S::Ok, S::Error> {
+        a.as_slice().serialize(s)
+    }
+
+    pub fn deserialize<'de, De: Deserializer<'de>, const D: usize>(
+        d: De,
+    ) -> Result<[f64; D], De::Error> {
+        let v = Vec::<f64>::deserialize(d)?;
+        let got = v.len();
+        v.try_into()
+            .map_err(|_| De::Error::custom(format!("expected {D} numbers, got {got}")))
+    }
+}
+
 /// A bad value of a named input, neutral about where it came from: the library names the key (`grid`, `at`,
 /// `out`), and the command line shows it as its flag (`--grid`), a config file as its key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -105,6 +125,12 @@ pub fn parse_list(
         }
     }
     Ok(out)
+}
+
+/// Parses `X,Y,Z`.
+pub fn parse_vec3(arg: &str, text: &str, what: &str) -> anyhow::Result<nalgebra::Vector3<f64>> {
+    let v = parse_list(arg, text, Some(3), what)?;
+    Ok(nalgebra::Vector3::new(v[0], v[1], v[2]))
 }
 
 /// Parses `X,Y`.

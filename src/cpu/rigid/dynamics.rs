@@ -1,0 +1,89 @@
+//! The recursive Newton–Euler algorithm (RNEA: h + g, g) and the composite rigid body algorithm (CRBA: H) of a
+//! serial chain, in world coordinates.
+
+use glam::{DMat3, DVec3};
+use nalgebra::DMatrix;
+
+use super::{motion, Frames};
+use crate::model::chain::{Chain, JointKind, RigidInertia};
+
+/// Body k's inertia in the world: its centre of mass as a world point and its tensor R I Rᵀ.
+pub fn world_inertia(chain: &Chain, fr: &Frames, k: usize) -> RigidInertia {
+    let b = &chain.bodies[k];
+    let r: DMat3 = fr.rot[k];
+    RigidInertia {
+        mass: b.mass,
+        com: fr.pos[k] + r * b.com,
+        inertia: r * b.inertia * r.transpose(),
+    }
+}
+
+/// Inverse dynamics τ = H q̈ + h(q, q̇) [+ g(q)] by RNEA: the forward recursion of [`motion`] (gravity as the base
+/// accelerating upwards), each body's Newton–Euler wrench f = m a_c, n = I α + ω × I ω about its centre of mass,
+/// and the backward sum of the wrenches about each joint's origin, projected on its axis (revolute: the moment,
+/// prismatic: the force).
+pub fn rnea(
+    chain: &Chain,
+    fr: &Frames,
+    qd: &[f64],
+    qdd: Option<&[f64]>,
+    with_gravity: bool,
+) -> Vec<f64> {
+    let n = chain.n();
+    let base = if with_gravity {
+        -chain.gravity
+    } else {
+        DVec3::ZERO
+    };
+    let m = motion(chain, fr, qd, qdd, base);
+    let mut tau = vec![0.0; n];
+    let (mut force, mut moment) = (DVec3::ZERO, DVec3::ZERO);
+    for k in (0..n).rev() {
+        let b = world_inertia(chain, fr, k);
+        let c = b.com - fr.pos[k];
+        let w = m.omega[k];
+        let a_c = m.acc[k] + m.alpha[k].cross(c) + w.cross(w.cross(c));
+        let f = a_c * b.mass;
+        let nc = b.inertia * m.alpha[k] + w.cross(b.inertia * w);
+        // the child's wrench moves from its origin to ours
+        let lever = if k + 1 < n {
+            fr.pos[k + 1] - fr.pos[k]
+        } else {
+            DVec3::ZERO
+        };
+        moment = nc + c.cross(f) + moment + lever.cross(force);
+        force += f;
+        tau[k] = match chain.joints[k].kind {
+            JointKind::Revolute => fr.axis[k].dot(moment),
+            JointKind::Prismatic => fr.axis[k].dot(force),
+        };
+    }
+    tau
+}
+
+/// H(q) by CRBA: the composite inertia C_j of bodies j…n−1 moving with joint j at unit speed has momentum
+/// p = M v_c and angular momentum L_c = I_C ω about its centre of mass (revolute: ω = a_j, v_c = a_j × (c − o_j);
+/// prismatic: ω = 0, v_c = a_j), and H_ij (i ≤ j) is joint i's projection of it: a_i · (L_c + (c − o_i) × p)
+/// (revolute) or a_i · p (prismatic).
+pub fn crba(chain: &Chain, fr: &Frames) -> DMatrix<f64> {
+    let n = chain.n();
+    let mut h = DMatrix::zeros(n, n);
+    let mut comp = RigidInertia::ZERO;
+    for j in (0..n).rev() {
+        comp = world_inertia(chain, fr, j).combined(&comp);
+        let a = fr.axis[j];
+        let (p, l) = match chain.joints[j].kind {
+            JointKind::Revolute => (a.cross(comp.com - fr.pos[j]) * comp.mass, comp.inertia * a),
+            JointKind::Prismatic => (a * comp.mass, DVec3::ZERO),
+        };
+        for i in 0..=j {
+            let v = match chain.joints[i].kind {
+                JointKind::Revolute => fr.axis[i].dot(l + (comp.com - fr.pos[i]).cross(p)),
+                JointKind::Prismatic => fr.axis[i].dot(p),
+            };
+            h[(i, j)] = v;
+            h[(j, i)] = v;
+        }
+    }
+    h
+}

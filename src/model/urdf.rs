@@ -1,0 +1,428 @@
+//! Spatial arms from URDF (`urdf-rs` reads the XML): the chain from the URDF's root link to a tip link, as a
+//! [`Chain`] (conventions in `shared/spatial.md` and [`super::chain`]).
+//!
+//! - Revolute, continuous and prismatic joints on the chain move (q in chain order, root first); fixed joints are
+//!   merged into their parent; joints off the chain are held at 0 and their links rigidly attached to the chain
+//!   link they hang from (their masses count in H, a force on one of them acts on that chain link). A floating,
+//!   planar or spherical joint, or a mimic joint, on the chain is refused.
+//! - Each link's `<inertial>` is used as given: mass, centre of mass and the full tensor, both rotated by the
+//!   inertial `<origin rpy>` (R = R_z(yaw) R_y(pitch) R_x(roll), as URDF defines it). The root link is fixed to
+//!   the world and its inertia never matters.
+//! - `<limit>` and `<dynamics damping>` are kept; `<transmission>`, `<gazebo>`, meshes and unknown elements are
+//!   ignored. Gravity is 9.81 m/s² along −z.
+//!
+//! Errors are neutral [`InputError`]s under the key `arm` (the file and what is wrong with which element and
+//! value) or `tip`. The Panda preset (`robots/panda.urdf`, example-robot-data's, Apache 2.0) is compiled in.
+
+use std::collections::HashMap;
+
+use glam::{DAffine3, DMat3, DVec3};
+
+use super::chain::{Chain, Joint, JointKind, Limits, LinkFrame, RigidInertia};
+use crate::util::InputError;
+
+/// The Franka Emika Panda of example-robot-data 6.0.0 (`robots/panda.urdf`, licence in `robots/panda.LICENSE`).
+pub const PANDA_URDF: &str = include_str!("../../robots/panda.urdf");
+
+/// The URDF presets: name, text and default tip link.
+pub const PRESETS: [(&str, &str, &str); 1] = [("panda", PANDA_URDF, "panda_hand")];
+
+/// Standard gravity of URDF arms (m/s², along −z).
+pub const GRAVITY: f64 = 9.81;
+
+/// An arm loaded from URDF: where it came from, its root link and the chain to its tip.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UrdfArm {
+    /// The preset name or the file as given.
+    pub source: String,
+    pub root: String,
+    pub chain: Chain,
+}
+
+/// Whether an `--arm` value names a URDF arm (a preset or a `.urdf` file) rather than a planar one.
+pub fn is_urdf_spec(spec: &str) -> bool {
+    PRESETS.iter().any(|p| p.0 == spec) || spec.to_ascii_lowercase().ends_with(".urdf")
+}
+
+/// The URDF presets' names, for messages.
+pub fn preset_names() -> String {
+    PRESETS.map(|p| p.0).join(", ")
+}
+
+impl UrdfArm {
+    /// Loads a preset (`panda`) or a `.urdf` file, with the chain ending at `tip` (the preset's default tip, or
+    /// for a file the only leaf link, when `None`).
+    pub fn from_spec(spec: &str, tip: Option<&str>) -> Result<UrdfArm, InputError> {
+        if let Some((_, text, default_tip)) = PRESETS.iter().find(|p| p.0 == spec) {
+            return UrdfArm::from_str(text, spec, Some(tip.unwrap_or(default_tip)));
+        }
+        let text = std::fs::read_to_string(spec)
+            .map_err(|e| InputError::new("arm", spec, format!("cannot read the URDF file: {e}")))?;
+        UrdfArm::from_str(&text, spec, tip)
+    }
+
+    /// Parses URDF text; `source` names it in errors.
+    pub fn from_str(text: &str, source: &str, tip: Option<&str>) -> Result<UrdfArm, InputError> {
+        let robot = urdf_rs::read_from_string(text).map_err(|e| {
+            InputError::new("arm", source, format!("not a readable URDF file: {e}"))
+        })?;
+        let tree = Tree::new(&robot, source)?;
+        let tip = match tip {
+            Some(t) => t.to_string(),
+            None => tree.only_leaf()?,
+        };
+        let chain = tree.chain(&tip)?;
+        Ok(UrdfArm {
+            source: source.to_string(),
+            root: tree.root.clone(),
+            chain,
+        })
+    }
+}
+
+/// URDF rpy as a rotation: R_z(yaw) R_y(pitch) R_x(roll).
+fn rpy(v: [f64; 3]) -> DMat3 {
+    DMat3::from_rotation_z(v[2]) * DMat3::from_rotation_y(v[1]) * DMat3::from_rotation_x(v[0])
+}
+
+fn pose(p: &urdf_rs::Pose) -> DAffine3 {
+    DAffine3::from_mat3_translation(rpy(p.rpy.0), DVec3::from_array(p.xyz.0))
+}
+
+/// The URDF's links and joints, checked, with the tree's parent relation.
+struct Tree<'a> {
+    robot: &'a urdf_rs::Robot,
+    source: &'a str,
+    /// The joint whose child each link is.
+    parent: HashMap<&'a str, &'a urdf_rs::Joint>,
+    root: String,
+}
+
+impl<'a> Tree<'a> {
+    fn err(&self, problem: String) -> InputError {
+        InputError::new("arm", self.source, problem)
+    }
+
+    fn new(robot: &'a urdf_rs::Robot, source: &'a str) -> Result<Tree<'a>, InputError> {
+        let err = |p: String| InputError::new("arm", source, p);
+        if robot.links.is_empty() {
+            return Err(err("the URDF has no <link>".into()));
+        }
+        for l in &robot.links {
+            check_inertial(l).map_err(|p| err(format!("link {}: {p}", l.name)))?;
+        }
+        let mut parent = HashMap::new();
+        for j in &robot.joints {
+            check_joint(j).map_err(|p| err(format!("joint {}: {p}", j.name)))?;
+            for end in [&j.parent.link, &j.child.link] {
+                if !robot.links.iter().any(|l| &l.name == end) {
+                    return Err(err(format!("joint {}: no <link name=\"{end}\">", j.name)));
+                }
+            }
+            if parent.insert(j.child.link.as_str(), j).is_some() {
+                return Err(err(format!(
+                    "link {} is the child of more than one joint",
+                    j.child.link
+                )));
+            }
+        }
+        let roots: Vec<&str> = robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !parent.contains_key(n))
+            .collect();
+        if roots.is_empty() {
+            return Err(err("the joints form a loop: no root link".into()));
+        }
+        Ok(Tree {
+            robot,
+            source,
+            parent,
+            root: roots[0].to_string(),
+        })
+    }
+
+    /// The joints from the root down to `link` (root first), or the root the walk ended at if it is not ours.
+    fn path(&self, link: &str) -> Result<Vec<&'a urdf_rs::Joint>, String> {
+        let mut path = Vec::new();
+        let mut at = link;
+        while let Some(j) = self.parent.get(at) {
+            if path.len() > self.robot.joints.len() {
+                return Err(at.to_string());
+            }
+            path.push(*j);
+            at = j.parent.link.as_str();
+        }
+        if at != self.root {
+            return Err(at.to_string());
+        }
+        path.reverse();
+        Ok(path)
+    }
+
+    /// The tip when none is given: the only leaf link.
+    fn only_leaf(&self) -> Result<String, InputError> {
+        let leaves: Vec<&str> = self
+            .robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !self.robot.joints.iter().any(|j| j.parent.link == *n))
+            .collect();
+        match leaves.as_slice() {
+            [one] => Ok(one.to_string()),
+            _ => Err(InputError::new(
+                "tip",
+                "",
+                format!(
+                    "give the tip link of {} (its leaf links: {})",
+                    self.source,
+                    leaves.join(", ")
+                ),
+            )),
+        }
+    }
+
+    /// The chain from the root to `tip`.
+    fn chain(&self, tip: &str) -> Result<Chain, InputError> {
+        let tip_err = |p: String| InputError::new("tip", tip, p);
+        if !self.robot.links.iter().any(|l| l.name == tip) {
+            let names: Vec<&str> = self.robot.links.iter().map(|l| l.name.as_str()).collect();
+            return Err(tip_err(format!(
+                "no such link in {} (links: {})",
+                self.source,
+                names.join(", ")
+            )));
+        }
+        let path = self.path(tip).map_err(|other| {
+            tip_err(format!(
+                "not reachable from the root link {} of {}: it hangs from the root link {other}",
+                self.root, self.source
+            ))
+        })?;
+        for j in &path {
+            self.check_on_chain(j, tip)?;
+        }
+        let moving: Vec<&urdf_rs::Joint> = path
+            .iter()
+            .copied()
+            .filter(|j| j.joint_type != urdf_rs::JointType::Fixed)
+            .collect();
+        if moving.is_empty() {
+            return Err(tip_err(format!(
+                "no moving joint between the root link {} and the tip",
+                self.root
+            )));
+        }
+        self.assemble(&path, moving, tip)
+    }
+
+    fn check_on_chain(&self, j: &urdf_rs::Joint, tip: &str) -> Result<(), InputError> {
+        use urdf_rs::JointType as T;
+        if let Some(m) = &j.mimic {
+            return Err(self.err(format!(
+                "joint {} on the chain to {tip} mimics joint {}: mimic joints are not supported on the chain",
+                j.name, m.joint
+            )));
+        }
+        match j.joint_type {
+            T::Revolute | T::Continuous | T::Prismatic | T::Fixed => Ok(()),
+            ref t => Err(self.err(format!(
+                "joint {} on the chain to {tip} has type=\"{}\": only revolute, continuous, prismatic and fixed \
+                 joints can be on the chain",
+                j.name,
+                format!("{t:?}").to_lowercase()
+            ))),
+        }
+    }
+
+    /// The bodies, joints and link frames of the chain along `path`.
+    fn assemble(
+        &self,
+        path: &[&urdf_rs::Joint],
+        moving: Vec<&urdf_rs::Joint>,
+        tip: &str,
+    ) -> Result<Chain, InputError> {
+        // every link's body (None: the world) and placement in it, chain links first, in path order
+        let mut place: HashMap<&str, (Option<usize>, DAffine3)> = HashMap::new();
+        place.insert(self.root.as_str(), (None, DAffine3::IDENTITY));
+        let mut joints = Vec::new();
+        let mut body: Option<usize> = None;
+        for j in path {
+            let (_, above) = place[j.parent.link.as_str()];
+            let origin = above * pose(&j.origin);
+            if j.joint_type == urdf_rs::JointType::Fixed {
+                place.insert(j.child.link.as_str(), (body, origin));
+                continue;
+            }
+            joints.push(joint(j, origin));
+            body = Some(joints.len() - 1);
+            place.insert(j.child.link.as_str(), (body, DAffine3::IDENTITY));
+        }
+        debug_assert_eq!(joints.len(), moving.len());
+        for l in &self.robot.links {
+            self.place_off_chain(l.name.as_str(), &mut place);
+        }
+        let mut bodies = vec![RigidInertia::ZERO; joints.len()];
+        let mut links = Vec::new();
+        for l in &self.robot.links {
+            let (b, placement) = place[l.name.as_str()];
+            if let Some(b) = b {
+                bodies[b] = bodies[b].combined(&link_inertia(l).transformed(&placement));
+            }
+            links.push(LinkFrame {
+                name: l.name.clone(),
+                body: b,
+                placement,
+                mass: l.inertial.mass.value,
+            });
+        }
+        let (_, tip_placement) = place[tip];
+        Ok(Chain {
+            name: self.robot.name.clone(),
+            joints,
+            bodies,
+            links,
+            tip: tip.to_string(),
+            tip_placement,
+            gravity: DVec3::new(0.0, 0.0, -GRAVITY),
+        })
+    }
+
+    /// Places a link off the chain: on the body of the chain link it hangs from, its joints held at 0.
+    fn place_off_chain(
+        &self,
+        link: &'a str,
+        place: &mut HashMap<&'a str, (Option<usize>, DAffine3)>,
+    ) {
+        if place.contains_key(link) {
+            return;
+        }
+        // a placeholder first, so that a loop of joints off the chain ends here; a second root (not connected to
+        // the chain) stays fixed to the world where it is
+        place.insert(link, (None, DAffine3::IDENTITY));
+        let Some(j) = self.parent.get(link) else {
+            return;
+        };
+        self.place_off_chain(j.parent.link.as_str(), place);
+        let (b, above) = place[j.parent.link.as_str()];
+        place.insert(link, (b, above * pose(&j.origin)));
+    }
+}
+
+fn joint(j: &urdf_rs::Joint, origin: DAffine3) -> Joint {
+    use urdf_rs::JointType as T;
+    let limits = match j.joint_type {
+        T::Continuous => None,
+        _ => Some(Limits {
+            lower: j.limit.lower,
+            upper: j.limit.upper,
+            velocity: j.limit.velocity,
+            effort: j.limit.effort,
+        }),
+    };
+    Joint {
+        name: j.name.clone(),
+        kind: if j.joint_type == T::Prismatic {
+            JointKind::Prismatic
+        } else {
+            JointKind::Revolute
+        },
+        continuous: j.joint_type == T::Continuous,
+        origin,
+        axis: DVec3::from_array(j.axis.xyz.0).normalize(),
+        damping: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
+        limits,
+    }
+}
+
+/// A link's inertial in its own frame: the centre of mass at the inertial origin, the tensor rotated by its rpy.
+fn link_inertia(l: &urdf_rs::Link) -> RigidInertia {
+    let i = &l.inertial.inertia;
+    let tensor = DMat3::from_cols(
+        DVec3::new(i.ixx, i.ixy, i.ixz),
+        DVec3::new(i.ixy, i.iyy, i.iyz),
+        DVec3::new(i.ixz, i.iyz, i.izz),
+    );
+    let r = rpy(l.inertial.origin.rpy.0);
+    RigidInertia {
+        mass: l.inertial.mass.value,
+        com: DVec3::from_array(l.inertial.origin.xyz.0),
+        inertia: r * tensor * r.transpose(),
+    }
+}
+
+fn finite3(what: &str, v: [f64; 3]) -> Result<(), String> {
+    match v.iter().find(|x| !x.is_finite()) {
+        Some(_) => Err(format!(
+            "{what}=\"{} {} {}\" is not finite",
+            v[0], v[1], v[2]
+        )),
+        None => Ok(()),
+    }
+}
+
+/// A link's `<inertial>`: finite, mass ≥ 0, the tensor positive semi-definite.
+fn check_inertial(l: &urdf_rs::Link) -> Result<(), String> {
+    let m = l.inertial.mass.value;
+    if !m.is_finite() || m < 0.0 {
+        return Err(format!(
+            "<inertial><mass value=\"{m}\">: the mass must be a finite number ≥ 0 (kg)"
+        ));
+    }
+    finite3("<inertial><origin> xyz", l.inertial.origin.xyz.0)?;
+    finite3("<inertial><origin> rpy", l.inertial.origin.rpy.0)?;
+    let i = &l.inertial.inertia;
+    let all = [i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz];
+    let text = format!(
+        "<inertia ixx=\"{}\" ixy=\"{}\" ixz=\"{}\" iyy=\"{}\" iyz=\"{}\" izz=\"{}\">",
+        i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz
+    );
+    if all.iter().any(|v| !v.is_finite()) {
+        return Err(format!("{text}: not finite"));
+    }
+    let t = nalgebra::Matrix3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    );
+    let low = t.symmetric_eigenvalues().min();
+    let scale = all.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if low < -1e-12 * scale {
+        return Err(format!(
+            "{text}: the inertia tensor is not positive (semi-)definite (smallest eigenvalue {low:.6e} kg·m²)"
+        ));
+    }
+    Ok(())
+}
+
+/// A joint's numbers: finite origin, a non-zero finite axis, finite limits and damping ≥ 0.
+fn check_joint(j: &urdf_rs::Joint) -> Result<(), String> {
+    finite3("<origin> xyz", j.origin.xyz.0)?;
+    finite3("<origin> rpy", j.origin.rpy.0)?;
+    let a = j.axis.xyz.0;
+    finite3("<axis> xyz", a)?;
+    if a.iter().all(|v| *v == 0.0) && j.joint_type != urdf_rs::JointType::Fixed {
+        return Err("<axis xyz=\"0 0 0\">: the axis must not be zero".into());
+    }
+    let l = &j.limit;
+    for (name, v) in [("velocity", l.velocity), ("effort", l.effort)] {
+        if !v.is_finite() {
+            return Err(format!("<limit {name}=\"{v}\">: not finite"));
+        }
+    }
+    if l.lower.is_nan() || l.upper.is_nan() || l.lower > l.upper {
+        return Err(format!(
+            "<limit lower=\"{}\" upper=\"{}\">: lower must not exceed upper",
+            l.lower, l.upper
+        ));
+    }
+    if let Some(d) = &j.dynamics {
+        if !d.damping.is_finite() || d.damping < 0.0 {
+            return Err(format!(
+                "<dynamics damping=\"{}\">: the damping must be a finite number ≥ 0",
+                d.damping
+            ));
+        }
+    }
+    Ok(())
+}
