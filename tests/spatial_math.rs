@@ -84,6 +84,7 @@ fn random_chain(r: &mut ChaCha8Rng, n: usize) -> Chain {
             body: Some(k),
             placement: DAffine3::IDENTITY,
             mass: 0.0,
+            on_chain: true,
         })
         .collect();
     Chain {

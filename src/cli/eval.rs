@@ -1,36 +1,48 @@
-//! `forcesweep eval`: every measure at one configuration, from the f64 reference path.
+//! `forcesweep eval`: every measure at one configuration, from the f64 reference path, for planar arms and for
+//! URDF arms (`--arm panda`, `--arm FILE.urdf --tip LINK`).
 
 use anyhow::{bail, Context};
 use clap::Args;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
-use crate::cpu::ik::{solve_last_two, Branch};
-use crate::cpu::measures::{evaluate, Evaluation};
+use crate::cpu::arm::{parse_link_point, Arm, Task};
+use crate::cpu::ik::{damped_least_squares, solve_last_two, Branch};
+use crate::cpu::measures::{evaluate, evaluate_arm, Evaluation};
 use crate::cpu::BodyPoint;
+use crate::model::urdf::{is_urdf_spec, UrdfArm};
 use crate::model::Model;
-use crate::util::{parse_list, parse_vec2};
+use crate::util::{parse_list, parse_vec2, InputError};
 
 #[derive(Debug, Args)]
 pub struct Eval {
-    /// Arm: `paper` (Appendix A, 4 links), `paper:N` (N paper links), or a TOML file.
+    /// Arm: `paper` (Appendix A, 4 links), `paper:N` (N paper links), a TOML file, or a URDF arm: `panda` or a
+    /// `.urdf` file.
     #[arg(long, default_value = "paper")]
     pub arm: String,
-    /// Joint angles q1,…,qn (rad, relative).
-    #[arg(long, allow_hyphen_values = true, conflicts_with_all = ["target", "q_free"])]
+    /// URDF arms: the tip link (default: the preset's, or the file's only leaf link).
+    #[arg(long)]
+    pub tip: Option<String>,
+    /// URDF arms: the task, `position` (the tip link origin, m = 3) or `pose` (m = 6).
+    #[arg(long, value_parser = ["position", "pose"])]
+    pub task: Option<String>,
+    /// Joint values q1,…,qn (rad, relative; m for prismatic joints). For a URDF arm with --target, the start.
+    #[arg(long, allow_hyphen_values = true)]
     pub q: Option<String>,
-    /// Instead of --q: hold the tip at X,Y and solve the last two joints.
-    #[arg(long, allow_hyphen_values = true, requires = "q_free")]
+    /// Instead of --q: hold the tip at X,Y and solve the last two joints (planar arms, with --q-free); URDF arms:
+    /// move the tip to X,Y,Z by damped least squares from --q.
+    #[arg(long, allow_hyphen_values = true)]
     pub target: Option<String>,
-    /// With --target: the free joints q1,…,q_{n−2} (rad); empty for a 2-link arm.
-    #[arg(long = "q-free", allow_hyphen_values = true, requires = "target")]
+    /// With --target (planar arms): the free joints q1,…,q_{n−2} (rad); empty for a 2-link arm.
+    #[arg(long = "q-free", allow_hyphen_values = true)]
     pub q_free: Option<String>,
-    /// With --target: which closure of the last two joints (q_n ≥ 0 is `plus`).
+    /// With --target (planar arms): which closure of the last two joints (q_n ≥ 0 is `plus`).
     #[arg(long, default_value = "minus", value_parser = ["plus", "minus"])]
     pub branch: String,
-    /// Force point A_F as LINK:DIST (link from 1, metres from that link's joint), e.g. 2:1.0.
+    /// Force point A_F: LINK:DIST (planar: link from 1, metres from that link's joint), or LINK:X,Y,Z (URDF: the
+    /// point in that link's frame, m).
     #[arg(long)]
     pub at: String,
-    /// External force F₀ = FX,FY (N); adds ψ_F, F_eq, τ_eq and the lemma checks.
+    /// External force F₀ = FX,FY (planar) or FX,FY,FZ (URDF) in N; adds ψ_F, F_eq, τ_eq and the lemma checks.
     #[arg(long, allow_hyphen_values = true)]
     pub force: Option<String>,
     /// Diagonal of W (w1,…,wn > 0) to add the weighted inverse J_W⁺ (eq. 27) as `weighted`.
@@ -54,13 +66,52 @@ impl Eval {
 
     /// Resolves the arguments and evaluates (separate from printing for the tests).
     pub fn evaluate(&self) -> anyhow::Result<Evaluation> {
+        if is_urdf_spec(&self.arm) {
+            return self.evaluate_urdf();
+        }
+        for (flag, given) in [
+            ("--tip", self.tip.is_some()),
+            ("--task", self.task.is_some()),
+        ] {
+            if given {
+                bail!("{flag}: only for URDF arms (planar arms have the plane task and their tip at the last link's end)");
+            }
+        }
         let model = Model::from_spec(&self.arm)?;
+        let q = self.planar_q(&model)?;
+        let at = BodyPoint::parse(&self.at, &model)?;
+        let force = match &self.force {
+            Some(f) => Some(nonzero_force(
+                f,
+                parse_vec2("--force", f, "components FX,FY")?.as_slice(),
+            )?),
+            None => None,
+        };
+        let force = force.map(|v| nalgebra::Vector2::new(v[0], v[1]));
+        let w = self.weights(model.n())?;
+        evaluate(&model, &q, at, force, w.as_ref())
+            .with_context(|| format!("{} (q = {q:?})", self.label()))
+    }
+
+    fn label(&self) -> String {
+        match (&self.q, &self.target) {
+            (Some(q), None) => format!("--q {q}"),
+            (Some(q), Some(t)) => format!("--target {t} from --q {q}"),
+            _ => format!(
+                "--target {} --q-free {}",
+                self.target.as_deref().unwrap_or(""),
+                self.q_free.as_deref().unwrap_or("")
+            ),
+        }
+    }
+
+    /// A planar arm's configuration: --q, or --target with --q-free.
+    fn planar_q(&self, model: &Model) -> anyhow::Result<Vec<f64>> {
         let n = model.n();
-        let q = match (&self.q, &self.target) {
-            (Some(q), _) => parse_list("--q", q, Some(n), "joint angles (one per joint)")?,
-            (None, Some(t)) => {
+        match (&self.q, &self.target, &self.q_free) {
+            (Some(q), None, None) => parse_list("--q", q, Some(n), "joint angles (one per joint)"),
+            (None, Some(t), Some(free)) => {
                 let target = parse_vec2("--target", t, "coordinates X,Y")?;
-                let free = self.q_free.as_deref().unwrap_or("");
                 if n < 2 {
                     bail!("--target needs an arm with at least 2 links");
                 }
@@ -71,7 +122,7 @@ impl Eval {
                     "free joint angles q1…q_{n−2}",
                 )?;
                 let branch = Branch::parse(&self.branch).expect("clap checks the branch");
-                solve_last_two(&model, &q_free, target, branch).map_err(|u| {
+                solve_last_two(model, &q_free, target, branch).map_err(|u| {
                     anyhow::anyhow!(
                         "--target {t}: unreachable with --q-free {free}: joint {} sits at ({:.6}, {:.6}), {:.6} m \
                          from the target, but the last two links reach only [{:.6}, {:.6}] m",
@@ -82,41 +133,93 @@ impl Eval {
                         u.min,
                         u.max
                     )
-                })?
+                })
             }
-            (None, None) => {
+            (None, Some(_), None) => {
+                bail!("--target: give the free joints with --q-free (planar arms)")
+            }
+            (None, None, Some(_)) => bail!("--q-free: only with --target"),
+            (Some(_), _, _) => {
+                bail!("--q: give either --q, or --target with --q-free (planar arms)")
+            }
+            (None, None, None) => {
                 bail!("give the configuration: --q Q1,…,Qn, or --target X,Y with --q-free")
             }
-        };
-        let at = BodyPoint::parse(&self.at, &model)?;
-        let force = match &self.force {
-            Some(f) => {
-                let v = parse_vec2("--force", f, "components FX,FY")?;
-                if v.norm() == 0.0 {
-                    bail!("--force {f}: the force must be non-zero (ψ_F needs its direction)");
-                }
-                Some(v)
-            }
-            None => None,
-        };
-        let w = match &self.weights {
-            Some(text) => {
-                let d = parse_list("--weights", text, Some(n), "weights (one per joint)")?;
-                if let Some((i, v)) = d.iter().enumerate().find(|(_, v)| **v <= 0.0) {
-                    bail!("--weights {text}: entry {} ({v}) must be > 0 (W must be positive definite)", i + 1);
-                }
-                Some(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(d)))
-            }
-            None => None,
-        };
-        let label = match (&self.q, &self.target) {
-            (Some(q), _) => format!("--q {q}"),
-            _ => format!(
-                "--target {} --q-free {}",
-                self.target.as_deref().unwrap_or(""),
-                self.q_free.as_deref().unwrap_or("")
-            ),
-        };
-        evaluate(&model, &q, at, force, w.as_ref()).with_context(|| format!("{label} (q = {q:?})"))
+        }
     }
+
+    fn weights(&self, n: usize) -> anyhow::Result<Option<DMatrix<f64>>> {
+        let Some(text) = &self.weights else {
+            return Ok(None);
+        };
+        let d = parse_list("--weights", text, Some(n), "weights (one per joint)")?;
+        if let Some((i, v)) = d.iter().enumerate().find(|(_, v)| **v <= 0.0) {
+            bail!(
+                "--weights {text}: entry {} ({v}) must be > 0 (W must be positive definite)",
+                i + 1
+            );
+        }
+        Ok(Some(DMatrix::from_diagonal(&DVector::from_vec(d))))
+    }
+
+    /// A URDF arm: the chain to --tip, --q (moved to --target by damped least squares), the point LINK:X,Y,Z.
+    fn evaluate_urdf(&self) -> anyhow::Result<Evaluation> {
+        let urdf = UrdfArm::from_spec(&self.arm, self.tip.as_deref())?;
+        let task = match self.task.as_deref() {
+            Some("pose") => Task::Pose,
+            _ => Task::Position,
+        };
+        let arm = Arm {
+            chain: urdf.chain,
+            task,
+        };
+        let n = arm.n();
+        if self.q_free.is_some() {
+            bail!("--q-free: planar arms only (a URDF arm's --target starts from --q)");
+        }
+        let Some(qtext) = &self.q else {
+            bail!(
+                "--q: give the {n} joint values of {} (with --target, the start of the solve)",
+                self.arm
+            );
+        };
+        let mut q = parse_list("--q", qtext, Some(n), "joint values (one per moving joint)")?;
+        if let Some(t) = &self.target {
+            let target =
+                DVector::from_vec(parse_list("--target", t, Some(3), "coordinates X,Y,Z")?);
+            q = damped_least_squares(&arm, &q, &target).map_err(|f| {
+                anyhow::anyhow!(
+                    "--target {t}: damped least squares from --q {qtext} did not converge ({:.3e} m from the target \
+                     after {} iterations; the target may be out of reach)",
+                    f.residual,
+                    f.iterations
+                )
+            })?;
+        }
+        let at = parse_link_point("at", &self.at, &arm.chain)?;
+        let force = match &self.force {
+            Some(f) => Some(nonzero_force(
+                f,
+                &parse_list("--force", f, Some(3), "components FX,FY,FZ")?,
+            )?),
+            None => None,
+        };
+        let w = self.weights(n)?;
+        evaluate_arm(&arm, &q, at, force, w.as_ref())
+            .with_context(|| format!("{} (q = {q:?})", self.label()))
+    }
+}
+
+/// A non-zero force (ψ_F needs its direction).
+fn nonzero_force(text: &str, v: &[f64]) -> anyhow::Result<DVector<f64>> {
+    let v = DVector::from_column_slice(v);
+    if v.norm() == 0.0 {
+        return Err(InputError::new(
+            "force",
+            text,
+            "the force must be non-zero (ψ_F needs its direction)",
+        )
+        .into());
+    }
+    Ok(v)
 }

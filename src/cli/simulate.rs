@@ -1,12 +1,13 @@
 //! `forcesweep simulate`: the flags of closed-loop runs of the eq. 33 controller on the f64 reference path
-//! (`crate::sim`), with the paper's two scenarios as presets; the output directory is `crate::store::sim`'s.
+//! (`crate::sim`), for planar and URDF arms, with the paper's two scenarios and the Panda's hold as presets; the
+//! output directory is `crate::store::sim`'s.
 
 use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::Args;
 
-use crate::sim::{InverseName, Sim, SimConfig};
+use crate::sim::{AnySimConfig, InverseName, Sim, SimConfig};
 use crate::store::sim::write_runs;
 
 #[derive(Debug, Args)]
@@ -14,8 +15,9 @@ pub struct Simulate {
     /// A simulation config (TOML; keys in the README).
     #[arg(long, conflicts_with = "scenario")]
     pub config: Option<PathBuf>,
-    /// A preset: paper-hold (Figs. 11–12) or paper-line (Fig. 13: with and without optimisation).
-    #[arg(long, value_parser = ["paper-hold", "paper-line"])]
+    /// A preset: paper-hold (Figs. 11–12), paper-line (Fig. 13: with and without optimisation) or panda-hold
+    /// (the Panda at its ready pose holding its tip under 50 N on panda_link4).
+    #[arg(long, value_parser = ["paper-hold", "paper-line", "panda-hold"])]
     pub scenario: Option<String>,
     /// Generalized inverse of the controller (overrides the config).
     #[arg(long, value_parser = ["pinv", "dyn", "weighted"])]
@@ -38,30 +40,35 @@ pub struct Simulate {
 }
 
 impl Simulate {
-    fn configs(&self) -> anyhow::Result<Vec<(String, SimConfig)>> {
+    fn configs(&self) -> anyhow::Result<Vec<(String, AnySimConfig)>> {
+        let planar = |c: SimConfig| AnySimConfig::Planar(c);
         let mut runs = match (&self.config, self.scenario.as_deref()) {
             (Some(path), None) => {
                 let text = std::fs::read_to_string(path)
                     .with_context(|| format!("--config {}: cannot read", path.display()))?;
                 vec![(
                     String::new(),
-                    SimConfig::from_toml(&text, &path.display().to_string())?,
+                    AnySimConfig::from_toml(&text, &path.display().to_string())?,
                 )]
             }
-            (None, Some("paper-hold")) => vec![(String::new(), SimConfig::paper_hold())],
+            (None, Some("paper-hold")) => vec![(String::new(), planar(SimConfig::paper_hold()))],
             (None, Some("paper-line")) => vec![
-                ("without".to_string(), SimConfig::paper_line(0.0)),
-                ("with".to_string(), SimConfig::paper_line(-20.0)),
+                ("without".to_string(), planar(SimConfig::paper_line(0.0))),
+                ("with".to_string(), planar(SimConfig::paper_line(-20.0))),
             ],
-            _ => bail!("give --config FILE.toml or --scenario paper-hold|paper-line"),
+            (None, Some("panda-hold")) => vec![(
+                String::new(),
+                AnySimConfig::Spatial(SimConfig::panda_hold()),
+            )],
+            _ => bail!("give --config FILE.toml or --scenario paper-hold|paper-line|panda-hold"),
         };
         if let Some(inv) = &self.inverse {
             for (_, c) in runs.iter_mut() {
-                c.inverse = match inv.as_str() {
+                c.set_inverse(match inv.as_str() {
                     "pinv" => InverseName::Pinv,
                     "weighted" => InverseName::Weighted,
                     _ => InverseName::Dyn,
-                };
+                });
             }
         }
         Ok(runs)
@@ -71,7 +78,10 @@ impl Simulate {
         let runs = self.configs()?;
         // validate every config before writing anything
         for (_, c) in &runs {
-            Sim::new(c)?;
+            match c {
+                AnySimConfig::Planar(c) => drop(Sim::new(c)?),
+                AnySimConfig::Spatial(c) => drop(Sim::new_spatial(c)?),
+            }
         }
         let gpu = if self.no_png {
             None

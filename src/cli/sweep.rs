@@ -20,8 +20,8 @@ pub struct Sweep {
     /// TOML file with any of these flags as keys (e.g. `grid = 512`, `at = ["2:1.0"]`, `target = [0, 2.2]`).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Arm: `paper`, `paper:N` or a TOML arm file [default: paper].
-    #[arg(long)]
+    /// Arm: `paper`, `paper:N` or a TOML arm file [default: paper] (planar: the GPU kernels are planar).
+    #[arg(long, value_parser = super::planar_arm)]
     pub arm: Option<String>,
     /// Tip target X,Y held fixed over the redundant space (required).
     #[arg(long, allow_hyphen_values = true, value_parser = |s: &str| parse_pair("target", s))]

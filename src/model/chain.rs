@@ -137,6 +137,8 @@ pub struct LinkFrame {
     pub body: Option<usize>,
     pub placement: DAffine3,
     pub mass: f64,
+    /// On the chain from the root to the tip (otherwise hanging off it, its joints held at 0).
+    pub on_chain: bool,
 }
 
 /// The serial chain: moving joints root first (the coordinates q), the bodies they move, the named links, the

@@ -115,6 +115,10 @@ fn default_gravity() -> f64 {
     9.81
 }
 
+/// Why a planar-only path refuses a URDF arm.
+pub const SPATIAL_ONLY_F64: &str =
+    "a spatial (URDF) arm: spatial arms run on the f64 paths eval and simulate; the GPU kernels are planar (issue 12)";
+
 /// Standard gravity used by the presets and as the file default (m/s²).
 pub const GRAVITY: f64 = 9.81;
 
@@ -260,9 +264,13 @@ impl Model {
         Model::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// Resolves an arm argument: `paper`, `paper:N`, or a path to a TOML file. Errors name the key `arm`.
+    /// Resolves an arm argument: `paper`, `paper:N`, or a path to a TOML file. Errors name the key `arm`; a URDF
+    /// arm (`panda`, a `.urdf` file) is refused here with the paths that take it ([`SPATIAL_ONLY_F64`]).
     pub fn from_spec(spec: &str) -> anyhow::Result<Model> {
         let err = |problem: String| InputError::new("arm", spec, problem);
+        if urdf::is_urdf_spec(spec) {
+            return Err(err(SPATIAL_ONLY_F64.into()).into());
+        }
         if spec == "paper" {
             return Ok(Model::paper());
         }
@@ -277,7 +285,8 @@ impl Model {
         let path = Path::new(spec);
         if !path.exists() {
             return Err(err(
-                "no such preset or file (presets: paper, paper:N; or a path to a .toml arm file)"
+                "no such preset or file (presets: paper, paper:N; URDF arms: panda or a .urdf file; or a path to a \
+                 .toml arm file)"
                     .into(),
             )
             .into());
@@ -330,6 +339,7 @@ impl Model {
                 body: Some(k),
                 placement: DAffine3::IDENTITY,
                 mass: self.links[k].mass,
+                on_chain: true,
             })
             .collect();
         Chain {

@@ -80,6 +80,60 @@ impl UrdfArm {
     }
 }
 
+impl UrdfArm {
+    /// The chain as `forcesweep info --arm` prints it: the joints in q order with their types, axes, limits and
+    /// damping, and every link with its body and mass.
+    pub fn text(&self) -> String {
+        let c = &self.chain;
+        let g = c.gravity;
+        let mut s = format!(
+            "{} ({}): {} moving joints from {} to the tip {}; gravity ({}, {}, {}) m/s²\njoints (q order; axes in \
+             the joint frame):\n",
+            c.name,
+            self.source,
+            c.n(),
+            self.root,
+            c.tip,
+            g.x,
+            g.y,
+            g.z
+        );
+        for (k, j) in c.joints.iter().enumerate() {
+            s += &format!("  q{:<3}{:<22}{}\n", k + 1, j.name, joint_text(j));
+        }
+        s += "links:\n";
+        for l in &c.links {
+            let place = match (l.body, l.on_chain) {
+                (None, _) => "fixed to the world".to_string(),
+                (Some(b), true) => format!("moves with q{} ({})", b + 1, c.joints[b].name),
+                (Some(b), false) => format!("off the chain, rigidly on q{}'s body", b + 1),
+            };
+            s += &format!("  {:<24}{:>10.6} kg   {place}\n", l.name, l.mass);
+        }
+        s + &format!("moving mass {:.6} kg\n", c.moving_mass())
+    }
+}
+
+fn joint_text(j: &Joint) -> String {
+    let (kind, unit) = match (j.kind, j.continuous) {
+        (JointKind::Prismatic, _) => ("prismatic", ("m", "m/s", "N")),
+        (_, true) => ("continuous", ("rad", "rad/s", "N·m")),
+        _ => ("revolute", ("rad", "rad/s", "N·m")),
+    };
+    let a = j.axis;
+    let limits = match j.limits {
+        Some(l) => format!(
+            "limits [{}, {}] {}, {} {}, {} {}",
+            l.lower, l.upper, unit.0, l.velocity, unit.1, l.effort, unit.2
+        ),
+        None => "no position limits".into(),
+    };
+    format!(
+        "{kind:<11} axis [{:.4}, {:.4}, {:.4}]   {limits}   damping {}",
+        a.x, a.y, a.z, j.damping
+    )
+}
+
 /// URDF rpy as a rotation: R_z(yaw) R_y(pitch) R_x(roll).
 fn rpy(v: [f64; 3]) -> DMat3 {
     DMat3::from_rotation_z(v[2]) * DMat3::from_rotation_y(v[1]) * DMat3::from_rotation_x(v[0])
@@ -266,6 +320,7 @@ impl<'a> Tree<'a> {
         }
         let mut bodies = vec![RigidInertia::ZERO; joints.len()];
         let mut links = Vec::new();
+        let on_chain: Vec<&str> = path.iter().map(|j| j.child.link.as_str()).collect();
         for l in &self.robot.links {
             let (b, placement) = place[l.name.as_str()];
             if let Some(b) = b {
@@ -276,6 +331,7 @@ impl<'a> Tree<'a> {
                 body: b,
                 placement,
                 mass: l.inertial.mass.value,
+                on_chain: l.name == self.root || on_chain.contains(&l.name.as_str()),
             });
         }
         let (_, tip_placement) = place[tip];

@@ -160,6 +160,89 @@ pub fn draw_arm(c: &mut Canvas, v: &View, model: &Model, q: &[f64], style: &ArmS
     }
 }
 
+/// A spatial arm at one instant, in world coordinates: the root, every body origin in chain order and the tip;
+/// the force F₀ (N) at its world point A_F, and the tip target.
+#[derive(Debug, Clone, Default)]
+pub struct SpatialPose {
+    pub joints: Vec<glam::DVec3>,
+    pub force: Option<(glam::DVec3, glam::DVec3)>,
+    pub target: Option<glam::DVec3>,
+}
+
+/// Length of the drawn force arrow of a spatial arm (m).
+pub const SPATIAL_ARROW: f64 = 0.15;
+
+/// The projection of a world point on two world axes (0 = x, 1 = y, 2 = z), as a view's (right, up).
+pub fn project(p: glam::DVec3, axes: (usize, usize)) -> Vector2<f64> {
+    Vector2::new(p[axes.0], p[axes.1])
+}
+
+impl SpatialPose {
+    /// The points a drawing on `axes` must show.
+    pub fn extent(&self, axes: (usize, usize)) -> Vec<Vector2<f64>> {
+        let mut pts: Vec<Vector2<f64>> = self.joints.iter().map(|&p| project(p, axes)).collect();
+        pts.extend(self.target.map(|t| project(t, axes)));
+        if let Some((a, f)) = self.force {
+            pts.push(project(a - f.normalize_or_zero() * SPATIAL_ARROW, axes));
+        }
+        pts
+    }
+}
+
+/// Draws a spatial arm in the orthographic view `axes`: the root, the links between body origins, the joints,
+/// the target and the force arrow (its projection; a force along the view's depth shows as a dot).
+pub fn draw_spatial_arm(
+    c: &mut Canvas,
+    v: &View,
+    pose: &SpatialPose,
+    axes: (usize, usize),
+    color: Rgb,
+) {
+    let Some(&root) = pose.joints.first() else {
+        return;
+    };
+    let base = v.px(project(root, axes));
+    c.polygon(
+        &[
+            base,
+            (base.0 - 8.0, base.1 + 11.0),
+            (base.0 + 8.0, base.1 + 11.0),
+        ],
+        GREY,
+    );
+    let pts: Vec<(f32, f32)> = pose
+        .joints
+        .iter()
+        .map(|&p| v.px(project(p, axes)))
+        .collect();
+    c.polyline(&pts, 4.0, color, false);
+    for (k, &(x, y)) in pts.iter().enumerate() {
+        let fill = if k + 1 == pts.len() {
+            color
+        } else {
+            [255, 255, 255]
+        };
+        c.circle(x, y, 3.5, Some(fill), Some((1.2, color)));
+    }
+    if let Some(t) = pose.target {
+        let (x, y) = v.px(project(t, axes));
+        c.circle(x, y, 8.0, None, Some((2.0, RED)));
+        c.circle(x, y, 2.0, Some(RED), None);
+    }
+    if let Some((a, f)) = pose.force {
+        let (x0, y0) = v.px(project(a - f.normalize_or_zero() * SPATIAL_ARROW, axes));
+        let (x1, y1) = v.px(project(a, axes));
+        if (x1 - x0).hypot(y1 - y0) > 4.0 {
+            c.arrow(x0, y0, x1, y1, 2.5, RED);
+        } else {
+            // along the view's depth: a ring with a cross
+            c.circle(x1, y1, 6.0, None, Some((2.0, RED)));
+            c.line(x1 - 4.0, y1 - 4.0, x1 + 4.0, y1 + 4.0, 1.5, RED);
+            c.line(x1 - 4.0, y1 + 4.0, x1 + 4.0, y1 - 4.0, 1.5, RED);
+        }
+    }
+}
+
 /// One curve of a polar plot: radius r(θ) over θ.
 pub struct PolarCurve<'a> {
     pub theta: &'a [f64],

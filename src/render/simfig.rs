@@ -6,8 +6,12 @@ use nalgebra::Vector2;
 use super::canvas::{Canvas, HAlign, Rgb, VAlign, BLACK, BLUE, GREY, ORANGE, RED};
 use super::figures::default_style;
 use super::heatmap::{draw_colorbar, draw_heatmap, fmt_num, Field, PlotRect, Renderer};
-use super::plots::{arm_extent, draw_arm, draw_lines, ArmStyle, Series, View};
-use crate::sim::{Sim, SimResult};
+use super::plots::{
+    arm_extent, draw_arm, draw_lines, draw_spatial_arm, ArmStyle, Series, SpatialPose, View,
+};
+use crate::cpu::dynamics::lift;
+use crate::model::urdf::UrdfArm;
+use crate::sim::{Sim, SimArm, SimResult};
 
 /// The state of a run nearest to time t (from its logged rows).
 fn q_at(res: &SimResult, t: f64) -> Option<Vec<f64>> {
@@ -17,7 +21,7 @@ fn q_at(res: &SimResult, t: f64) -> Option<Vec<f64>> {
         .map(|r| r.q.clone())
 }
 
-fn switch_times(sim: &Sim) -> Vec<f64> {
+fn switch_times<const D: usize, A: SimArm<D>>(sim: &Sim<D, A>) -> Vec<f64> {
     sim.switches.iter().map(|s| s.t).collect()
 }
 
@@ -45,7 +49,7 @@ pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas
         HAlign::Center,
         VAlign::Middle,
     );
-    time_plots(&mut c, sim, res);
+    time_plots(&mut c, sim, res, &PLANAR_TIME_AXES);
     snapshots(&mut c, sim, res);
     if let Some(d) = &res.diverged {
         c.text(
@@ -62,18 +66,44 @@ pub fn run_figure(sim: &Sim, res: &SimResult, title: &str, note: &str) -> Canvas
     c
 }
 
+/// How the time plots show ‖e‖: its unit (scale and label) and the room above the curves for the switch labels.
+struct TimeAxes {
+    e_scale: f64,
+    e_label: &'static str,
+    headroom: f64,
+}
+
+/// The planar figures' ‖e‖ in m.
+const PLANAR_TIME_AXES: TimeAxes = TimeAxes {
+    e_scale: 1.0,
+    e_label: "‖e‖ (m)",
+    headroom: 1.1,
+};
+
+/// The URDF arms' ‖e‖ in mm (short tick labels), with room for the switch labels above the curves.
+const SPATIAL_TIME_AXES: TimeAxes = TimeAxes {
+    e_scale: 1e3,
+    e_label: "‖e‖ (mm)",
+    headroom: 1.3,
+};
+
 /// The two time plots of Fig. 11, ‖e‖(t) above s(t), with the switch times marked and named.
-fn time_plots(c: &mut Canvas, sim: &Sim, res: &SimResult) {
+fn time_plots<const D: usize, A: SimArm<D>>(
+    c: &mut Canvas,
+    sim: &Sim<D, A>,
+    res: &SimResult,
+    axes: &TimeAxes,
+) {
     let t: Vec<f64> = res.rows.iter().map(|r| r.t).collect();
-    let e: Vec<f64> = res.rows.iter().map(|r| r.e_norm).collect();
+    let e: Vec<f64> = res.rows.iter().map(|r| r.e_norm * axes.e_scale).collect();
     let s: Vec<f64> = res.rows.iter().map(|r| r.s).collect();
     let tmax = t.last().copied().unwrap_or(1.0).max(sim.dt);
     let vl = switch_times(sim);
-    for (k, (y, label, color)) in [(&e, "‖e‖ (m)", RED), (&s, "s", BLUE)]
+    for (k, (y, label, color)) in [(&e, axes.e_label, RED), (&s, "s", BLUE)]
         .into_iter()
         .enumerate()
     {
-        let ymax = y.iter().copied().fold(0.0, f64::max) * 1.1;
+        let ymax = y.iter().copied().fold(0.0, f64::max) * axes.headroom;
         let r = PlotRect {
             x: 100.0,
             y: 60.0 + 250.0 * k as f32,
@@ -151,6 +181,120 @@ fn snapshots(c: &mut Canvas, sim: &Sim, res: &SimResult) {
             VAlign::Baseline,
         );
     }
+}
+
+/// The snapshots of Fig. 11 for a run (at every switch, before it acts, and at the end), with their labels.
+fn snapshot_times(res: &SimResult) -> Vec<(f64, String)> {
+    let mut snaps: Vec<(f64, String)> = res
+        .samples
+        .iter()
+        .map(|s| (s.t, format!("t = {} s ({})", fmt_num(s.t), s.what)))
+        .collect();
+    snaps.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-12);
+    snaps
+}
+
+/// A URDF arm's pose at q and time t: its joints, the first force acting then, and the target.
+fn spatial_pose(sim: &Sim<3, UrdfArm>, q: &[f64], t: f64) -> SpatialPose {
+    let fr = sim.arm.frames(q);
+    let mut joints = vec![glam::DVec3::ZERO];
+    joints.extend(fr.pos.iter().copied());
+    joints.push(fr.world(sim.arm.chain.tip_point()));
+    let k = crate::sim::step_at(t, sim.dt).min(sim.steps.saturating_sub(1));
+    let force = sim.forces_at(k).first().map(|f| {
+        let a = fr.world(f.at);
+        (a, lift(&f.force))
+    });
+    SpatialPose {
+        joints,
+        force,
+        target: Some(lift(&sim.trajectory.at(t).x)),
+    }
+}
+
+/// A snapshot of a URDF arm's run: its pose, label and sample.
+type Snapshot<'a> = (SpatialPose, String, Option<&'a crate::sim::Sample>);
+
+/// The snapshots of a URDF arm's run (at every switch, before it acts, and at the end).
+fn spatial_snapshots<'a>(sim: &Sim<3, UrdfArm>, res: &'a SimResult) -> Vec<Snapshot<'a>> {
+    snapshot_times(res)
+        .into_iter()
+        .filter_map(|(ts, label)| {
+            let sample = res.samples.iter().find(|s| (s.t - ts).abs() < 1e-12);
+            let q = sample.map(|s| s.q.clone()).or_else(|| q_at(res, ts))?;
+            Some((spatial_pose(sim, &q, ts + sim.dt), label, sample))
+        })
+        .collect()
+}
+
+/// The snapshots in two orthographic views each, one scale per view for every snapshot so that the motion shows.
+fn spatial_views(c: &mut Canvas, poses: &[Snapshot]) {
+    let w = 1100.0 / poses.len().max(1) as f32;
+    let views = [((0, 2), "x–z (side)"), ((0, 1), "x–y (top)")];
+    for (v_i, (axes, name)) in views.iter().enumerate() {
+        let all: Vec<Vector2<f64>> = poses.iter().flat_map(|p| p.0.extent(*axes)).collect();
+        for (i, (pose, _, _)) in poses.iter().enumerate() {
+            let x0 = w * i as f32 + 8.0 + (w / 2.0 - 4.0) * v_i as f32;
+            let vw = w / 2.0 - 12.0;
+            let v = View::fit(x0, 600.0, vw, 240.0, &all);
+            draw_spatial_arm(c, &v, pose, *axes, BLUE);
+            let (mid, grey) = (x0 + vw / 2.0, GREY);
+            c.text(
+                name,
+                mid,
+                596.0,
+                11.0,
+                grey,
+                HAlign::Center,
+                VAlign::Baseline,
+            );
+        }
+    }
+    for (i, (_, label, sample)) in poses.iter().enumerate() {
+        let x = w * i as f32 + w / 2.0;
+        c.text(
+            label,
+            x,
+            572.0,
+            13.0,
+            BLACK,
+            HAlign::Center,
+            VAlign::Baseline,
+        );
+        let (e_norm, s_val) = sample.map_or((f64::NAN, f64::NAN), |s| (s.e_norm, s.s));
+        let e_mm = e_norm * SPATIAL_TIME_AXES.e_scale;
+        let text = format!("‖e‖ = {} mm  s = {}", fmt_num(e_mm), fmt_num(s_val));
+        c.text(
+            &text,
+            x,
+            866.0,
+            13.0,
+            BLACK,
+            HAlign::Center,
+            VAlign::Baseline,
+        );
+    }
+}
+
+/// Fig. 11 of a URDF arm: ‖e‖(t) and s(t) with the switch times, and the arm at the switches and at the end in
+/// two orthographic views (x–z from the side, x–y from above), with the force arrow at A_F and the tip target.
+pub fn spatial_run_figure(
+    sim: &Sim<3, UrdfArm>,
+    res: &SimResult,
+    title: &str,
+    note: &str,
+) -> Canvas {
+    let mut c = Canvas::new(1100, 900);
+    let mid = HAlign::Center;
+    c.text(title, 550.0, 24.0, 17.0, BLACK, mid, VAlign::Middle);
+    time_plots(&mut c, sim, res, &SPATIAL_TIME_AXES);
+    spatial_views(&mut c, &spatial_snapshots(sim, res));
+    if let Some(d) = &res.diverged {
+        let text = format!("DIVERGED at t = {} s: {}", fmt_num(d.t), d.reason);
+        c.text(&text, 550.0, 46.0, 14.0, RED, mid, VAlign::Middle);
+    }
+    c.footnote(note);
+    c
 }
 
 /// Fig. 12: the path (q1(t), q2(t)) over the map of s (4-link arm, hold trajectory), with the switch states marked.

@@ -289,10 +289,18 @@ impl SimConfig<3> {
         std::f64::consts::FRAC_PI_4,
     ];
 
-    /// `panda-hold`: the Panda at its ready pose holding its tip (`point`, the tip position there), 50 N pushing
-    /// on `panda_link4` (at its frame's origin, along +y, across the arm's plane) from 0.2 s, k_g = −20 from
-    /// 1.5 s, 3 s; J̄, the default gains.
-    pub fn panda_hold(point: [f64; 3]) -> SimConfig<3> {
+    /// `panda-hold`: the Panda at its ready pose holding its tip (the held point is the tip's position there),
+    /// 50 N pushing on `panda_link4` (at its frame's origin, along +y, across the arm's plane) from 0.2 s,
+    /// k_g = −20 from 1.5 s, 3 s; J̄, the default gains.
+    pub fn panda_hold() -> SimConfig<3> {
+        let panda =
+            crate::model::urdf::UrdfArm::from_spec("panda", None).expect("the Panda preset loads");
+        let arm = crate::cpu::arm::Arm {
+            chain: panda.chain,
+            task: crate::cpu::arm::Task::Position,
+        };
+        let x = arm.tip(&Self::PANDA_READY);
+        let point = [x[0], x[1], x[2]];
         SimConfig {
             arm: "panda".into(),
             tip: None,

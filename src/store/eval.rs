@@ -34,12 +34,23 @@ pub fn table(ev: &Evaluation) -> String {
     s += &fmt_matrix("J", &ev.jacobian);
     s += &fmt_matrix("J_F", &ev.force_jacobian);
     s += &fmt_matrix("H", &ev.inertia);
+    s += &format!("{:<16}{}\n", "g(q)", fmt_vec(&ev.gravity_torque));
     s += &format!("{:<16}{:.6e}\n", "σmin/σmax(J)", ev.jacobian_condition);
     s += &per_inverse_line("ψ (eq. 18)", &ev.psi, |v| format!("{v:.9}"));
     s += &format!("{:<16}{:.9}\n", "s (eq. 31)", ev.s);
+    if let (Some(pr), Some(sr)) = (&ev.psi_rot, ev.s_rot) {
+        s += &per_inverse_line("ψ_rot (m)", pr, |v| format!("{v:.9}"));
+        s += &format!("{:<16}{:.9}\n", "s_rot (1/(kg·m))", sr);
+    }
     match &ev.reduced_inertia {
-        Some(m) => s += &fmt_matrix("H_R", &[m[0].to_vec(), m[1].to_vec()]),
-        None => s += &format!("{:<16}singular (J H⁻¹ J_Fᵀ has rank < 2)\n", "H_R"),
+        Some(m) => s += &fmt_matrix("H_R", m),
+        None => {
+            s += &format!(
+                "{:<16}singular (J H⁻¹ J_Fᵀ has rank < {})\n",
+                "H_R",
+                ev.x.len()
+            )
+        }
     }
     if let (Some(f), Some(pf), Some(fe), Some(te)) = (&ev.force, &ev.psi_f, &ev.f_eq, &ev.tau_eq) {
         s += &format!("{:<16}{}\n", "F₀ (N)", fmt_vec(f));

@@ -1,7 +1,9 @@
 //! Writes the output directories of closed-loop runs: per run `trajectory.csv`, `summary.json`, `config.toml`
 //! and the figures (Fig. 11, and Fig. 12 over an s map swept for it), and for a pair of runs their comparison
 //! (`summary.json`, Fig. 13); and the one-line report of each run on stderr. Both `summary.json` forms are typed
-//! once ([`RunSummary`], [`PairSummary`]), for writing and for reading back.
+//! once ([`RunSummary`], [`PairSummary`]), for writing and for reading back. Runs of either arm family are
+//! written by the same code ([`write_run_of`]); only their figures differ ([`RunFigures`]: the planar Figs. 11–12,
+//! or the URDF arm's Fig. 11 with two orthographic views).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -12,28 +14,71 @@ use serde::{Deserialize, Serialize};
 
 use crate::cpu::control::WeightedPoint;
 use crate::cpu::ik::{Axis, Grid};
+use crate::cpu::kinematics::BodyPoint;
 use crate::gpu::heatmap::HeatmapKernel;
 use crate::gpu::Gpu;
-use crate::model::Model;
+use crate::model::urdf::UrdfArm;
+use crate::model::{ChainPoint, Model};
 use crate::render::heatmap::{Field, Renderer};
-use crate::render::simfig::{pair_runs_figure, path_figure, run_figure};
-use crate::sim::{csv, run, InverseName, Sample, Sim, SimConfig, SimResult, Switch, Trajectory};
+use crate::render::simfig::{pair_runs_figure, path_figure, run_figure, spatial_run_figure};
+use crate::sim::{
+    csv, run, AnySimConfig, InverseName, Sample, Sim, SimArm, SimConfig, SimResult, Switch,
+    Trajectory,
+};
 use crate::sweep::{collect_field, SweepSpec};
 use crate::util::{write_atomic, AtomicDir};
 
 /// The outcome of one written run.
-pub struct Written {
-    pub sim: Sim,
+pub struct Written<const D: usize = 2, A: SimArm<D> = Model> {
+    pub sim: Sim<D, A>,
     pub result: SimResult,
     pub elapsed_s: f64,
 }
 
-/// Writes named runs into `out` (each into its subdirectory, "" for `out` itself; a pair also gets its
+/// An arm family whose runs the store writes: its figures.
+pub trait RunFigures<const D: usize>: SimArm<D> {
+    /// Writes the run's figures into `dir`.
+    fn write_figures(
+        cfg: &SimConfig<D>,
+        w: &Written<D, Self>,
+        dir: &Path,
+        gpu: Option<&Gpu>,
+    ) -> anyhow::Result<()>;
+}
+
+impl RunFigures<2> for Model {
+    fn write_figures(
+        cfg: &SimConfig,
+        w: &Written,
+        dir: &Path,
+        gpu: Option<&Gpu>,
+    ) -> anyhow::Result<()> {
+        write_run_figures(cfg, w, dir, gpu)
+    }
+}
+
+impl RunFigures<3> for UrdfArm {
+    fn write_figures(
+        cfg: &SimConfig<3>,
+        w: &Written<3, UrdfArm>,
+        dir: &Path,
+        _: Option<&Gpu>,
+    ) -> anyhow::Result<()> {
+        let title = format!(
+            "{}: ‖e‖ and s over time, and the arm at the switches and at the end",
+            w.sim.arm.chain.name
+        );
+        spatial_run_figure(&w.sim, &w.result, &title, &note(cfg.inverse, w.sim.dt))
+            .save(&dir.join("fig11_run.png"))
+    }
+}
+
+/// Writes named runs into `out` (each into its subdirectory, "" for `out` itself; a planar pair also gets its
 /// comparison), atomically; returns the directory written.
 pub fn write_runs(
     out: &Path,
     force: bool,
-    runs: &[(String, SimConfig)],
+    runs: &[(String, AnySimConfig)],
     every: usize,
     gpu: Option<&Gpu>,
     png: bool,
@@ -43,9 +88,17 @@ pub fn write_runs(
     for (name, cfg) in runs {
         let d = dir.path().join(name);
         std::fs::create_dir_all(&d)?;
-        let w = write_run(cfg, &d, every, gpu, png)?;
-        report(name, &w);
-        written.push((name.clone(), w));
+        match cfg {
+            AnySimConfig::Planar(c) => {
+                let w = write_run(c, &d, every, gpu, png)?;
+                report(name, &w);
+                written.push((name.clone(), w));
+            }
+            AnySimConfig::Spatial(c) => {
+                let w = write_run_of::<3, UrdfArm>(c, &d, every, gpu, png)?;
+                report(name, &w);
+            }
+        }
     }
     if written.len() == 2 {
         write_pair(dir.path(), &written, png)?;
@@ -54,7 +107,7 @@ pub fn write_runs(
 }
 
 /// The one-line report of a run (stderr).
-pub fn report(name: &str, w: &Written) {
+pub fn report<const D: usize, A: SimArm<D>>(name: &str, w: &Written<D, A>) {
     let r = &w.result;
     let label = if name.is_empty() {
         "run".to_string()
@@ -142,7 +195,7 @@ fn s_map(sim: &Sim, gpu: Option<&Gpu>) -> anyhow::Result<Option<Field>> {
     }))
 }
 
-/// Runs one simulation and writes trajectory.csv, summary.json, config.toml and (with `png`) its figures.
+/// Runs one planar simulation and writes trajectory.csv, summary.json, config.toml and (with `png`) its figures.
 pub fn write_run(
     cfg: &SimConfig,
     dir: &Path,
@@ -150,7 +203,18 @@ pub fn write_run(
     gpu: Option<&Gpu>,
     png: bool,
 ) -> anyhow::Result<Written> {
-    let sim = Sim::new(cfg)?;
+    write_run_of::<2, Model>(cfg, dir, every, gpu, png)
+}
+
+/// [`write_run`] for either arm family.
+pub fn write_run_of<const D: usize, A: RunFigures<D>>(
+    cfg: &SimConfig<D>,
+    dir: &Path,
+    every: usize,
+    gpu: Option<&Gpu>,
+    png: bool,
+) -> anyhow::Result<Written<D, A>> {
+    let sim = Sim::<D, A>::build(cfg)?;
     let t0 = Instant::now();
     let result = run(&sim, every);
     let w = Written {
@@ -160,12 +224,12 @@ pub fn write_run(
     };
     write_atomic(
         &dir.join("trajectory.csv"),
-        csv(&w.result.rows, w.sim.model.n(), 2).as_bytes(),
+        csv(&w.result.rows, w.sim.arm.n(), D).as_bytes(),
     )?;
     write_atomic(&dir.join("config.toml"), toml::to_string(cfg)?.as_bytes())?;
     write_sorted_json(&dir.join("summary.json"), &run_summary(cfg, &w))?;
     if png {
-        write_run_figures(cfg, &w, dir, gpu)?;
+        A::write_figures(cfg, &w, dir, gpu)?;
     }
     Ok(w)
 }
@@ -178,11 +242,11 @@ pub struct DivergedRecord {
     pub t: f64,
 }
 
-/// What a run resolved its config into.
+/// What a run resolved its config into (the optimised points as the family's body points).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Resolved {
+pub struct Resolved<P = BodyPoint> {
     pub dt: f64,
-    pub optimised_points: Vec<WeightedPoint>,
+    pub optimised_points: Vec<WeightedPoint<P>>,
     pub q0: Vec<f64>,
     pub steps: usize,
     pub switches: Vec<Switch>,
@@ -191,14 +255,14 @@ pub struct Resolved {
 /// `summary.json` of one run, typed once: written by [`write_run`], read by [`RunSummary::read`]. Keys are
 /// written in sorted order (the file's layout since its first version).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunSummary {
+pub struct RunSummary<const D: usize = 2, P = BodyPoint> {
     pub command: Vec<String>,
     pub diverged: Option<DivergedRecord>,
     pub elapsed_s: f64,
     pub forcesweep: String,
-    pub input: SimConfig,
+    pub input: SimConfig<D>,
     pub max_e_norm: f64,
-    pub resolved: Resolved,
+    pub resolved: Resolved<P>,
     pub rms_e_norm: f64,
     pub samples: Vec<Sample>,
     pub steps_done: usize,
@@ -245,8 +309,15 @@ fn read_json<T: serde::de::DeserializeOwned>(dir: &Path) -> anyhow::Result<T> {
 }
 
 impl RunSummary {
-    /// The summary of a run written by `simulate`.
+    /// The summary of a planar run written by `simulate`.
     pub fn read(dir: &Path) -> anyhow::Result<RunSummary> {
+        read_json(dir)
+    }
+}
+
+impl RunSummary<3, ChainPoint> {
+    /// The summary of a URDF arm's run written by `simulate`.
+    pub fn read_spatial(dir: &Path) -> anyhow::Result<RunSummary<3, ChainPoint>> {
         read_json(dir)
     }
 }
@@ -259,7 +330,10 @@ impl PairSummary {
 }
 
 /// summary.json of one run.
-fn run_summary(cfg: &SimConfig, w: &Written) -> RunSummary {
+fn run_summary<const D: usize, A: SimArm<D>>(
+    cfg: &SimConfig<D>,
+    w: &Written<D, A>,
+) -> RunSummary<D, A::Point> {
     let (sim, result, elapsed_s) = (&w.sim, &w.result, w.elapsed_s);
     RunSummary {
         forcesweep: env!("CARGO_PKG_VERSION").into(),
@@ -283,6 +357,21 @@ fn run_summary(cfg: &SimConfig, w: &Written) -> RunSummary {
     }
 }
 
+/// The footnote of a run's figures.
+fn note(inverse: InverseName, dt: f64) -> String {
+    format!(
+        "forcesweep simulate: {} inverse, dt = {} s, RK4 with zero-order hold; f64 reference path",
+        match inverse {
+            InverseName::Pinv => "J⁺",
+            InverseName::Dyn => "J̄",
+            InverseName::Weighted => "J_W⁺",
+        }
+        .replace('⁺', "^{+}")
+        .replace("J̄", "J\\bar"),
+        dt
+    )
+}
+
 /// Fig. 11 (fig11_run.png) and, where there is an s map for the run, Fig. 12 (fig12_path.png).
 fn write_run_figures(
     cfg: &SimConfig,
@@ -290,17 +379,7 @@ fn write_run_figures(
     dir: &Path,
     gpu: Option<&Gpu>,
 ) -> anyhow::Result<()> {
-    let note = format!(
-        "forcesweep simulate: {} inverse, dt = {} s, RK4 with zero-order hold; f64 reference path",
-        match cfg.inverse {
-            InverseName::Pinv => "J⁺",
-            InverseName::Dyn => "J̄",
-            InverseName::Weighted => "J_W⁺",
-        }
-        .replace('⁺', "^{+}")
-        .replace("J̄", "J\\bar"),
-        w.sim.dt
-    );
+    let note = note(cfg.inverse, w.sim.dt);
     run_figure(
         &w.sim,
         &w.result,
