@@ -76,8 +76,11 @@ impl SimArm<3> for UrdfArm {
     type Point = ChainPoint;
 
     fn load(cfg: &SimConfig<3>) -> anyhow::Result<UrdfArm> {
-        let arm = UrdfArm::from_spec(&cfg.arm, cfg.tip.as_deref());
-        arm.map_err(|e| InputError::in_config(e.into(), "arm"))
+        // the error names its own key: `arm` (the file) or `tip`
+        UrdfArm::from_spec(&cfg.arm, cfg.tip.as_deref()).map_err(|e| {
+            let key = e.key;
+            InputError::in_config(e.into(), key)
+        })
     }
 
     fn arm(&self) -> Arm {
