@@ -64,12 +64,12 @@ fn each<T>(p: &PerInverse<T>) -> impl Iterator<Item = &T> {
 
 /// The values of one force point, in the order of [`Schema::point`].
 fn point_values(ev: &Evaluation, grad: &[f64], out: &mut Vec<f64>) {
-    out.extend(ev.point);
+    out.extend(ev.point.iter().copied());
     out.extend(ev.force_jacobian.iter().flatten());
     out.extend(each(&ev.psi).copied());
     out.push(ev.s);
     out.extend(grad);
-    match ev.reduced_inertia {
+    match &ev.reduced_inertia {
         Some(m) => out.extend(m.iter().flatten()),
         None => out.extend([f64::NAN; 4]),
     }
@@ -107,7 +107,7 @@ fn row_values(inp: &Inputs, i: usize, q: &[f64]) -> Result<(Vec<f64>, Vec<Vec<f6
             .map_err(|e| fail(&e))?;
         let (_, grad) = sensitivity_gradient(&inp.model, q, at).map_err(|e| fail(&e))?;
         if k == 0 {
-            common.extend(ev.x);
+            common.extend(ev.x.iter().copied());
             common.extend(ev.jacobian.iter().flatten());
             common.extend(ev.inertia.iter().flatten());
             common.push(ev.jacobian_condition);

@@ -13,6 +13,7 @@
 //! - [`fixed`]: the sweep's per-cell mathematics again on fixed-size arrays (no allocation), for the f64 sweep
 //!   engine; held against the definitions above by a test.
 
+pub mod arm;
 pub mod control;
 pub mod dynamics;
 pub mod fixed;
@@ -21,6 +22,7 @@ pub mod integrate;
 pub mod inverse;
 pub mod kinematics;
 pub mod measures;
+pub mod rigid;
 
 pub use kinematics::BodyPoint;
 

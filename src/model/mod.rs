@@ -12,6 +12,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::util::InputError;
 
+pub mod chain;
+pub mod urdf;
+
+pub use chain::{Chain, ChainPoint};
+
 /// One rigid link, from its joint to the next joint.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -109,6 +114,10 @@ struct ArmFile {
 fn default_gravity() -> f64 {
     9.81
 }
+
+/// Why a planar-only path refuses a URDF arm.
+pub const SPATIAL_ONLY_F64: &str =
+    "a spatial (URDF) arm: spatial arms run on the f64 paths eval and simulate; the GPU kernels are planar (issue 12)";
 
 /// Standard gravity used by the presets and as the file default (m/s²).
 pub const GRAVITY: f64 = 9.81;
@@ -255,9 +264,13 @@ impl Model {
         Model::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// Resolves an arm argument: `paper`, `paper:N`, or a path to a TOML file. Errors name the key `arm`.
+    /// Resolves an arm argument: `paper`, `paper:N`, or a path to a TOML file. Errors name the key `arm`; a URDF
+    /// arm (`panda`, a `.urdf` file) is refused here with the paths that take it ([`SPATIAL_ONLY_F64`]).
     pub fn from_spec(spec: &str) -> anyhow::Result<Model> {
         let err = |problem: String| InputError::new("arm", spec, problem);
+        if urdf::is_urdf_spec(spec) {
+            return Err(err(SPATIAL_ONLY_F64.into()).into());
+        }
         if spec == "paper" {
             return Ok(Model::paper());
         }
@@ -272,12 +285,72 @@ impl Model {
         let path = Path::new(spec);
         if !path.exists() {
             return Err(err(
-                "no such preset or file (presets: paper, paper:N; or a path to a .toml arm file)"
+                "no such preset or file (presets: paper, paper:N; URDF arms: panda or a .urdf file; or a path to a \
+                 .toml arm file)"
                     .into(),
             )
             .into());
         }
         Model::from_toml_file(path)
+    }
+
+    /// The arm as a spatial chain (`chain`): n revolute joints about ẑ, link k's frame at joint k with its x axis
+    /// along the link (joint k+1 at x = l_k), the centre of mass at x = l_c,k with the tensor diag(0, I_k, I_k) (a
+    /// rod along x; only I_zz acts in the plane), the payload a point mass merged into the last body at x = l_n,
+    /// the tip at x = l_n on the last link, friction as joint damping and gravity −g ŷ.
+    pub fn chain(&self) -> Chain {
+        use glam::{DAffine3, DMat3, DVec3};
+        let n = self.n();
+        let joints = (0..n)
+            .map(|k| chain::Joint {
+                name: format!("joint{}", k + 1),
+                kind: chain::JointKind::Revolute,
+                continuous: true,
+                origin: match k {
+                    0 => DAffine3::IDENTITY,
+                    _ => DAffine3::from_translation(DVec3::new(self.links[k - 1].length, 0.0, 0.0)),
+                },
+                axis: DVec3::Z,
+                damping: self.links[k].friction,
+                limits: None,
+            })
+            .collect();
+        let mut bodies: Vec<chain::RigidInertia> = self
+            .links
+            .iter()
+            .map(|l| chain::RigidInertia {
+                mass: l.mass,
+                com: DVec3::new(l.com, 0.0, 0.0),
+                inertia: DMat3::from_diagonal(DVec3::new(0.0, l.inertia, l.inertia)),
+            })
+            .collect();
+        let end = DVec3::new(self.links[n - 1].length, 0.0, 0.0);
+        if self.payload != 0.0 {
+            let payload = chain::RigidInertia {
+                mass: self.payload,
+                com: end,
+                inertia: DMat3::ZERO,
+            };
+            bodies[n - 1] = bodies[n - 1].combined(&payload);
+        }
+        let links = (0..n)
+            .map(|k| chain::LinkFrame {
+                name: format!("{}", k + 1),
+                body: Some(k),
+                placement: DAffine3::IDENTITY,
+                mass: self.links[k].mass,
+                on_chain: true,
+            })
+            .collect();
+        Chain {
+            name: "planar".into(),
+            joints,
+            bodies,
+            links,
+            tip: format!("{n}"),
+            tip_placement: DAffine3::from_translation(end),
+            gravity: DVec3::new(0.0, -self.gravity, 0.0),
+        }
     }
 
     /// The arm in the TOML format that [`Model::from_toml_str`] reads (used to record inputs next to outputs).
