@@ -2,7 +2,8 @@
 
 Numpy arrays in and out, computed by the forcesweep library in memory (no subprocess, no files):
 
-- ``Arm.paper()``, ``Arm.paper(n)``, ``Arm.from_toml(path)``: arms (URDF arms are not supported yet);
+- ``Arm.paper()``, ``Arm.paper(n)``, ``Arm.from_toml(path)``: planar arms; ``Arm.from_urdf(path, tip)`` and
+  ``UrdfArm.panda()``: spatial arms from URDF (for ``evaluate``; the sweeps and studies are planar);
 - ``evaluate(arm, q, at, force=None)``: every measure of ``forcesweep eval`` and the gradient of s at a batch of
   configurations (f64, parallel);
 - ``sweep(arm, target, at, grid)``: ψ, ψ_F and s over a grid of the redundant space (GPU or f64), the fields
@@ -25,10 +26,11 @@ from collections.abc import Mapping
 import numpy as np
 
 from . import _forcesweep as _native
-from ._forcesweep import MEASURES, Arm, SweepResult, __version__, columns, gpu_adapter
+from ._forcesweep import MEASURES, Arm, SweepResult, UrdfArm, __version__, columns, gpu_adapter
 
 __all__ = [
     "Arm",
+    "UrdfArm",
     "SweepResult",
     "MEASURES",
     "evaluate",
@@ -68,7 +70,9 @@ def _floats(values, name, count=None):
 def evaluate(arm, q, at, force=None, weights=None, errors="raise"):
     """Every measure of ``forcesweep eval`` at a batch of configurations (f64 reference path, rows in parallel).
 
-    arm: an ``Arm`` or its name ("paper", "paper:N", a TOML arm file).
+    arm: an ``Arm`` or its name ("paper", "paper:N", a TOML arm file), or a ``UrdfArm`` (then ``at`` is
+    "LINK:X,Y,Z", the point in that link's frame, ``force`` has three components, and the vectors and
+    Jacobians have three rows: the tip link origin's position task).
     q: joint angles (rad, relative), shape (N, n), or (n,) for one configuration (the N axis is dropped).
     at: the force point "LINK:DIST", or a list of them (the results then have a point axis P after N).
     force: F₀ = (FX, FY) in newtons; adds ψ_F, F_eq, τ_eq and the lemma checks.
@@ -94,7 +98,7 @@ def evaluate(arm, q, at, force=None, weights=None, errors="raise"):
         arm,
         q2,
         points,
-        force=_floats(force, "force", 2),
+        force=_floats(force, "force", 3 if isinstance(arm, UrdfArm) else 2),
         weights=_floats(weights, "weights"),
         errors=errors,
     )

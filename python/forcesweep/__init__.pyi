@@ -20,7 +20,7 @@ Pair = Union[Sequence[float], npt.NDArray[np.floating[Any]]]
 class Arm:
     """A planar n-link arm: link lengths, masses, COMs, inertias, friction, payload and gravity.
 
-    URDF arms are not supported yet."""
+    Arm.from_urdf(path, tip) gives a spatial UrdfArm instead."""
 
     @staticmethod
     def paper(n: Optional[int] = None) -> Arm:
@@ -31,6 +31,9 @@ class Arm:
     @staticmethod
     def from_spec(spec: str) -> Arm:
         """An arm from the CLI's --arm value: "paper", "paper:N" or a path to a TOML arm file."""
+    @staticmethod
+    def from_urdf(path: Union[str, os.PathLike[str]], tip: Optional[str] = None) -> UrdfArm:
+        """A spatial arm from a URDF file (or "panda"): the chain from the root link to tip, position task."""
     @property
     def n(self) -> int:
         """The number of links (joints)."""
@@ -49,6 +52,21 @@ class Arm:
         """The sum of the link lengths (m)."""
     def to_toml(self) -> str:
         """The arm in the TOML arm-file format."""
+
+class UrdfArm:
+    """A spatial arm from URDF: its moving joints (q in chain order, root first), the tip link's origin as the
+    task point (m = 3); force points "LINK:X,Y,Z" in that link's frame. evaluate() takes it; the sweeps and
+    studies are planar."""
+
+    @staticmethod
+    def panda(tip: Optional[str] = None) -> UrdfArm:
+        """The Franka Panda of example-robot-data (compiled in), tip panda_hand unless tip is given."""
+    @property
+    def n(self) -> int:
+        """The number of moving joints."""
+    @property
+    def spec(self) -> str:
+        """The file or preset it was loaded from."""
 
 class SweepResult:
     """The result of sweep(): fields with the grid's shape, the axes and the summary."""
@@ -75,7 +93,7 @@ class SweepResult:
         """Every joint of every cell (float32, grid × n, NaN outside): the CLI's {branch}_q.npy."""
 
 def evaluate(
-    arm: Union[Arm, str],
+    arm: Union[Arm, UrdfArm, str],
     q: npt.ArrayLike,
     at: Points,
     force: Optional[Pair] = None,

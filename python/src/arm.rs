@@ -1,4 +1,5 @@
-//! `Arm`: a planar n-link arm (forcesweep's `Model`) and the name it was given (`paper`, `paper:N`, a file).
+//! `Arm`: a planar n-link arm (forcesweep's `Model`) and the name it was given (`paper`, `paper:N`, a file); and
+//! `UrdfArm`: a spatial chain from a URDF file (or the `panda` preset), for `evaluate`.
 
 use std::path::PathBuf;
 
@@ -11,7 +12,7 @@ use crate::value_error;
 /// A planar n-link arm: link lengths, masses, COMs, inertias, friction, payload and gravity.
 ///
 /// Build one with `Arm.paper()` (the 4-link arm of the paper's Appendix A), `Arm.paper(n)` (n of its links) or
-/// `Arm.from_toml(path)` (the arm file format of the README). URDF arms are not supported yet.
+/// `Arm.from_toml(path)` (the arm file format of the README). `Arm.from_urdf(path, tip)` gives a `UrdfArm`.
 #[pyclass(name = "Arm", module = "forcesweep", frozen)]
 #[derive(Clone)]
 pub struct Arm {
@@ -55,6 +56,15 @@ impl Arm {
     #[staticmethod]
     fn from_spec(spec: &str) -> PyResult<Arm> {
         Arm::from_spec_str(spec)
+    }
+
+    /// A spatial arm from a URDF file (or the preset "panda"): the chain from the root link to `tip` (default:
+    /// the preset's tip, or the file's only leaf link), position task. `evaluate` takes it; the sweeps and
+    /// studies are planar.
+    #[staticmethod]
+    #[pyo3(signature = (path, tip=None))]
+    fn from_urdf(path: PathBuf, tip: Option<String>) -> PyResult<UrdfArm> {
+        UrdfArm::load(&path.display().to_string(), tip.as_deref())
     }
 
     /// The number of links (joints).
@@ -120,10 +130,67 @@ pub fn arm_arg(obj: &Bound<'_, PyAny>) -> PyResult<Arm> {
     if let Ok(a) = obj.cast::<Arm>() {
         return Ok(a.get().clone());
     }
+    if obj.cast::<UrdfArm>().is_ok() {
+        return Err(pyo3::exceptions::PyValueError::new_err(
+            "arm: a URDF arm runs on evaluate (and on the command line's eval and simulate); the sweeps and \
+             Monte Carlo studies are planar (issues 12 and 13)",
+        ));
+    }
     match obj.extract::<String>() {
         Ok(s) => Arm::from_spec_str(&s),
         Err(_) => Err(pyo3::exceptions::PyTypeError::new_err(
             "arm: expected an Arm or a string (\"paper\", \"paper:N\" or a TOML arm file)",
         )),
+    }
+}
+
+/// A spatial arm from URDF (`Arm.from_urdf(path, tip)`, `UrdfArm.panda()`): its moving joints (q in chain order,
+/// root first), the tip link's origin as the task point (position task, m = 3) and force points given as
+/// `"LINK:X,Y,Z"` in that link's frame.
+#[pyclass(name = "UrdfArm", module = "forcesweep", frozen)]
+#[derive(Clone)]
+pub struct UrdfArm {
+    pub arm: forcesweep::cpu::arm::Arm,
+    /// The file or preset as given.
+    pub spec: String,
+}
+
+impl UrdfArm {
+    pub fn load(spec: &str, tip: Option<&str>) -> PyResult<UrdfArm> {
+        let urdf = forcesweep::model::urdf::UrdfArm::from_spec(spec, tip)
+            .map_err(|e| value_error(e.into()))?;
+        Ok(UrdfArm {
+            arm: forcesweep::cpu::arm::Arm {
+                chain: urdf.chain,
+                task: forcesweep::cpu::arm::Task::Position,
+            },
+            spec: spec.to_string(),
+        })
+    }
+}
+
+#[pymethods]
+impl UrdfArm {
+    /// The Franka Panda of example-robot-data (compiled in), tip `panda_hand` unless `tip` is given.
+    #[staticmethod]
+    #[pyo3(signature = (tip=None))]
+    fn panda(tip: Option<String>) -> PyResult<UrdfArm> {
+        UrdfArm::load("panda", tip.as_deref())
+    }
+
+    /// The number of moving joints.
+    #[getter]
+    fn n(&self) -> usize {
+        self.arm.n()
+    }
+
+    /// The file or preset it was loaded from.
+    #[getter]
+    fn spec(&self) -> String {
+        self.spec.clone()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("UrdfArm({:?}, n={})", self.spec, self.arm.n())
     }
 }

@@ -1,19 +1,22 @@
 //! `evaluate`: every measure of `forcesweep eval` (and ∇s) at a batch of configurations, on the f64 path, in
 //! parallel over rows (rayon) with the GIL released.
 
+use forcesweep::cpu::arm::{parse_link_point, Arm};
 use forcesweep::cpu::measures::{
-    evaluate as evaluate_one, sensitivity_gradient, Evaluation, PerInverse,
+    evaluate as evaluate_one, evaluate_arm, sensitivity_gradient, sensitivity_gradient_arm,
+    Evaluation, PerInverse,
 };
 use forcesweep::cpu::BodyPoint;
+use forcesweep::model::chain::ChainPoint;
 use forcesweep::model::Model;
-use nalgebra::{DMatrix, Vector2};
+use nalgebra::{DMatrix, DVector, Vector2};
 use numpy::{IntoPyArray, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 
-use crate::arm::arm_arg;
+use crate::arm::{arm_arg, UrdfArm};
 use crate::{interrupted, value_error};
 
 /// Rows evaluated between two checks for Ctrl-C.
@@ -26,28 +29,30 @@ struct Schema {
     point: Vec<(String, Vec<usize>)>,
 }
 
-fn schema(n: usize, force: bool, weighted: bool) -> Schema {
+/// The keys of an arm of `n` joints, `m` task rows and points of dimension `d` (planar: m = d = 2; a URDF arm's
+/// position task: m = d = 3).
+fn schema(n: usize, m: usize, d: usize, force: bool, weighted: bool) -> Schema {
     let mut inv = vec!["pinv", "dyn"];
     if weighted {
         inv.push("weighted");
     }
     let key = |name: &str, shape: &[usize]| (name.to_string(), shape.to_vec());
     let common = vec![
-        key("x", &[2]),
-        key("jacobian", &[2, n]),
+        key("x", &[m]),
+        key("jacobian", &[m, n]),
         key("inertia", &[n, n]),
         key("jacobian_condition", &[]),
     ];
-    let mut point = vec![key("point", &[2]), key("force_jacobian", &[2, n])];
+    let mut point = vec![key("point", &[d]), key("force_jacobian", &[d, n])];
     point.extend(inv.iter().map(|i| key(&format!("psi_{i}"), &[])));
     point.extend([
         key("s", &[]),
         key("grad_s", &[n]),
-        key("reduced_inertia", &[2, 2]),
+        key("reduced_inertia", &[d, d]),
     ]);
     if force {
         point.extend(inv.iter().map(|i| key(&format!("psi_f_{i}"), &[])));
-        point.extend(inv.iter().map(|i| key(&format!("f_eq_{i}"), &[2])));
+        point.extend(inv.iter().map(|i| key(&format!("f_eq_{i}"), &[d])));
         point.extend(inv.iter().map(|i| key(&format!("tau_eq_{i}"), &[n])));
         point.extend([key("lemma2", &[]), key("lemma3", &[])]);
     }
@@ -71,7 +76,7 @@ fn point_values(ev: &Evaluation, grad: &[f64], out: &mut Vec<f64>) {
     out.extend(grad);
     match &ev.reduced_inertia {
         Some(m) => out.extend(m.iter().flatten()),
-        None => out.extend([f64::NAN; 4]),
+        None => out.extend(std::iter::repeat_n(f64::NAN, ev.point.len().pow(2))),
     }
     if let (Some(pf), Some(fe), Some(te)) = (&ev.psi_f, &ev.f_eq, &ev.tau_eq) {
         out.extend(each(pf).copied());
@@ -82,12 +87,44 @@ fn point_values(ev: &Evaluation, grad: &[f64], out: &mut Vec<f64>) {
     }
 }
 
+/// The arm of a batch: planar (the `eval` path of planar arms) or a URDF chain.
+enum Which {
+    Planar(Model, Vec<BodyPoint>, Option<Vector2<f64>>),
+    Urdf(Box<Arm>, Vec<ChainPoint>, Option<DVector<f64>>),
+}
+
 /// What a batch is evaluated with.
 struct Inputs {
-    model: Model,
-    points: Vec<BodyPoint>,
-    force: Option<Vector2<f64>>,
+    which: Which,
     weights: Option<DMatrix<f64>>,
+}
+
+impl Inputs {
+    fn points(&self) -> usize {
+        match &self.which {
+            Which::Planar(_, p, _) => p.len(),
+            Which::Urdf(_, p, _) => p.len(),
+        }
+    }
+
+    fn n(&self) -> usize {
+        match &self.which {
+            Which::Planar(m, ..) => m.n(),
+            Which::Urdf(a, ..) => a.n(),
+        }
+    }
+
+    /// The evaluation and ∇s of row `q` at point `k`.
+    fn eval(&self, q: &[f64], k: usize) -> Result<(Evaluation, DVector<f64>), String> {
+        let w = self.weights.as_ref();
+        let r = match &self.which {
+            Which::Planar(model, points, force) => evaluate_one(model, q, points[k], *force, w)
+                .and_then(|ev| Ok((ev, sensitivity_gradient(model, q, points[k])?.1))),
+            Which::Urdf(arm, points, force) => evaluate_arm(arm, q, points[k], force.clone(), w)
+                .and_then(|ev| Ok((ev, sensitivity_gradient_arm(arm, q, points[k])?.1))),
+        };
+        r.map_err(|e| e.to_string())
+    }
 }
 
 /// One row: (the configuration's values, the values of each point); errors as the CLI words them, with the
@@ -101,11 +138,9 @@ fn row_values(inp: &Inputs, i: usize, q: &[f64]) -> Result<(Vec<f64>, Vec<Vec<f6
         ));
     }
     let mut common = Vec::new();
-    let mut per_point = Vec::with_capacity(inp.points.len());
-    for (k, &at) in inp.points.iter().enumerate() {
-        let ev = evaluate_one(&inp.model, q, at, inp.force, inp.weights.as_ref())
-            .map_err(|e| fail(&e))?;
-        let (_, grad) = sensitivity_gradient(&inp.model, q, at).map_err(|e| fail(&e))?;
+    let mut per_point = Vec::with_capacity(inp.points());
+    for k in 0..inp.points() {
+        let (ev, grad) = inp.eval(q, k).map_err(|e| fail(&e))?;
         if k == 0 {
             common.extend(ev.x.iter().copied());
             common.extend(ev.jacobian.iter().flatten());
@@ -171,7 +206,7 @@ fn run_rows(
     raise: bool,
     out: &mut Outputs,
 ) -> PyResult<Vec<bool>> {
-    let n = inp.model.n();
+    let n = inp.n();
     let mut ok = Vec::with_capacity(rows);
     for start in (0..rows).step_by(BLOCK) {
         let end = (start + BLOCK).min(rows);
@@ -184,7 +219,7 @@ fn run_rows(
             match r {
                 Ok((c, p)) => out.push(&c, &p),
                 Err(e) if raise => return Err(PyValueError::new_err(e)),
-                Err(_) => out.push_nan(inp.points.len()),
+                Err(_) => out.push_nan(inp.points()),
             }
         }
         if let Some(e) = interrupted() {
@@ -195,7 +230,8 @@ fn run_rows(
 }
 
 /// evaluate(arm, q, at, force=None, weights=None, errors="raise") → dict of arrays, shapes (N, P, …): the
-/// native half of `forcesweep.evaluate` (which takes one point or q of shape (n,) and drops those axes).
+/// native half of `forcesweep.evaluate` (which takes one point or q of shape (n,) and drops those axes). `arm`
+/// is an `Arm` (or a `--arm` string) or a `UrdfArm`.
 #[pyfunction]
 #[pyo3(signature = (arm, q, at, force=None, weights=None, errors="raise"))]
 pub fn evaluate<'py>(
@@ -203,13 +239,10 @@ pub fn evaluate<'py>(
     arm: &Bound<'py, PyAny>,
     q: PyReadonlyArray2<'py, f64>,
     at: Vec<String>,
-    force: Option<[f64; 2]>,
+    force: Option<Vec<f64>>,
     weights: Option<Vec<f64>>,
     errors: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let arm = arm_arg(arm)?;
-    let model = arm.model;
-    let n = model.n();
     let raise = match errors {
         "raise" => true,
         "nan" => false,
@@ -219,21 +252,8 @@ pub fn evaluate<'py>(
             )))
         }
     };
-    let shape = q.shape().to_vec();
-    if shape[1] != n {
-        return Err(PyValueError::new_err(format!(
-            "q: shape ({}, {}), but the arm has {n} joints (give shape (N, {n}) or ({n},))",
-            shape[0], shape[1]
-        )));
-    }
-    let points = at
-        .iter()
-        .map(|s| BodyPoint::parse(s, &model).map_err(|e| value_error(e.into())))
-        .collect::<PyResult<Vec<_>>>()?;
-    if points.is_empty() {
-        return Err(PyValueError::new_err(
-            "at: give at least one force point LINK:DIST",
-        ));
+    if at.is_empty() {
+        return Err(PyValueError::new_err("at: give at least one force point"));
     }
     let fmt = |v: &[f64]| {
         v.iter()
@@ -241,21 +261,27 @@ pub fn evaluate<'py>(
             .collect::<Vec<_>>()
             .join(",")
     };
-    let force = force
-        .map(|f| forcesweep::cli::eval::parse_force(&fmt(&f)))
-        .transpose()
-        .map_err(value_error)?;
+    let which = match arm.cast::<UrdfArm>() {
+        Ok(u) => urdf_inputs(&u.get().arm, &at, force.as_deref())?,
+        Err(_) => planar_inputs(arm_arg(arm)?.model, &at, force.as_deref(), &fmt)?,
+    };
+    let (n, m, d) = match &which {
+        Which::Planar(model, ..) => (model.n(), 2, 2),
+        Which::Urdf(a, ..) => (a.n(), a.task.m(), a.task.d()),
+    };
+    let shape = q.shape().to_vec();
+    if shape[1] != n {
+        return Err(PyValueError::new_err(format!(
+            "q: shape ({}, {}), but the arm has {n} joints (give shape (N, {n}) or ({n},))",
+            shape[0], shape[1]
+        )));
+    }
     let weights = weights
         .map(|w| forcesweep::cli::eval::parse_weights(&fmt(&w), n))
         .transpose()
         .map_err(value_error)?;
-    let s = schema(n, force.is_some(), weights.is_some());
-    let inp = Inputs {
-        model,
-        points,
-        force,
-        weights,
-    };
+    let s = schema(n, m, d, force.is_some(), weights.is_some());
+    let inp = Inputs { which, weights };
     let qv = q.as_slice()?.to_vec();
     let rows = shape[0];
     let mut out = Outputs {
@@ -264,7 +290,49 @@ pub fn evaluate<'py>(
         schema: s,
     };
     let ok = py.detach(|| run_rows(&inp, &qv, rows, raise, &mut out))?;
-    to_dict(py, out, rows, inp.points.len(), ok)
+    to_dict(py, out, rows, inp.points(), ok)
+}
+
+/// A planar arm's points (`LINK:DIST`) and force (`FX,FY`), parsed as the CLI does.
+fn planar_inputs(
+    model: Model,
+    at: &[String],
+    force: Option<&[f64]>,
+    fmt: &dyn Fn(&[f64]) -> String,
+) -> PyResult<Which> {
+    let points = at
+        .iter()
+        .map(|s| BodyPoint::parse(s, &model).map_err(|e| value_error(e.into())))
+        .collect::<PyResult<Vec<_>>>()?;
+    let force = force
+        .map(|f| forcesweep::cli::eval::parse_force(&fmt(f)))
+        .transpose()
+        .map_err(value_error)?;
+    Ok(Which::Planar(model, points, force))
+}
+
+/// A URDF arm's points (`LINK:X,Y,Z` in that link's frame) and force (`FX,FY,FZ`, non-zero).
+fn urdf_inputs(arm: &Arm, at: &[String], force: Option<&[f64]>) -> PyResult<Which> {
+    let points = at
+        .iter()
+        .map(|s| parse_link_point("at", s, &arm.chain).map_err(|e| value_error(e.into())))
+        .collect::<PyResult<Vec<_>>>()?;
+    let d = arm.task.d();
+    let force = match force {
+        Some(f) if f.len() != d || f.iter().any(|v| !v.is_finite()) => {
+            return Err(PyValueError::new_err(format!(
+                "force: {d} finite components FX,FY,FZ, got {f:?}"
+            )))
+        }
+        Some(f) if f.iter().all(|v| *v == 0.0) => {
+            return Err(PyValueError::new_err(
+                "force: the force must be non-zero (ψ_F needs its direction)",
+            ))
+        }
+        Some(f) => Some(DVector::from_column_slice(f)),
+        None => None,
+    };
+    Ok(Which::Urdf(Box::new(arm.clone()), points, force))
 }
 
 /// The buffers as numpy arrays: (N, …) for the configuration's keys, (N, P, …) for the points'.

@@ -37,7 +37,9 @@ def test_arms(tmp_path, cli_error):
     assert str(e.value) == cli_error("eval", "--arm", bad, "--q", "0", "--at", "1:0")
     with pytest.raises(TypeError):
         fs.evaluate(3, [0.0] * 4, "2:1.0")
-    assert not hasattr(fs.Arm, "from_urdf")  # not yet: the library has no URDF arms
+    # a URDF arm runs on evaluate; the planar-only calls refuse it in one line
+    with pytest.raises(ValueError, match="planar"):
+        fs.sweep(fs.UrdfArm.panda(), [0.3, 0.5], "2:1", grid=8)
 
 
 def test_long_calls_release_the_gil():

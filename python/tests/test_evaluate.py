@@ -111,3 +111,35 @@ def test_bad_shapes_raise_value_error():
         fs.evaluate("paper", [0.1, np.nan, 0.2, 0.3], "2:1.0")
     with pytest.raises(ValueError, match="errors"):
         fs.evaluate("paper", Q0, "2:1.0", errors="ignore")
+
+
+PANDA_READY = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398]
+
+
+def test_a_urdf_arm_equals_cli_eval_json(cli):
+    """The Panda at its ready pose, a point on panda_link4 and a 3-D force: the numbers of `eval --json`."""
+    ev = json.loads(cli("eval", "--arm", "panda", "--q", ",".join(map(str, PANDA_READY)),
+                        "--at", "panda_link4:0,0,0.05", "--force", "0,30,-20", "--json").stdout)
+    arm = fs.Arm.from_urdf("panda")
+    assert arm.n == 7 and fs.UrdfArm.panda().n == 7
+    r = fs.evaluate(arm, PANDA_READY, "panda_link4:0,0,0.05", force=[0, 30, -20])
+    same = lambda got, want: np.array_equal(got, np.array(want, dtype=np.float64))  # noqa: E731
+    for key in ("x", "point", "jacobian", "force_jacobian", "inertia", "jacobian_condition", "s"):
+        assert same(r[key], ev[key]), key
+    assert r["x"].shape == (3,) and r["jacobian"].shape == (3, 7) and r["force_jacobian"].shape == (3, 7)
+    for inv in ("pinv", "dyn"):
+        assert r[f"psi_{inv}"] == ev["psi"][inv] and r[f"psi_f_{inv}"] == ev["psi_f"][inv]
+        assert same(r[f"f_eq_{inv}"], ev["f_eq"][inv]) and same(r[f"tau_eq_{inv}"], ev["tau_eq"][inv])
+    # ∇s of the spatial chain against central differences of s
+    h = 1e-6
+    for k in range(7):
+        qp, qm = list(PANDA_READY), list(PANDA_READY)
+        qp[k] += h
+        qm[k] -= h
+        fd = (fs.evaluate(arm, qp, "panda_link4:0,0,0.05")["s"]
+              - fs.evaluate(arm, qm, "panda_link4:0,0,0.05")["s"]) / (2 * h)
+        assert abs(r["grad_s"][k] - fd) <= 1e-6 * max(1.0, abs(fd)), (k, r["grad_s"][k], fd)
+    with pytest.raises(ValueError, match="panda_link99"):
+        fs.evaluate(arm, PANDA_READY, "panda_link99:0,0,0")
+    with pytest.raises(ValueError, match="force"):
+        fs.evaluate(arm, PANDA_READY, "panda_link4:0,0,0", force=[0, 0, 0])
