@@ -198,4 +198,26 @@ mod tests {
             "no temporary file left behind"
         );
     }
+
+    #[cfg(unix)]
+    #[test]
+    fn atomic_writes_follow_the_umask_like_plain_files() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        // a file created the ordinary way gets 0666 narrowed by this process's umask
+        let plain = dir.path().join("plain");
+        std::fs::write(&plain, b"x").unwrap();
+        let want = std::fs::metadata(&plain).unwrap().permissions().mode() & 0o777;
+        let p = dir.path().join("atomic.json");
+        write_atomic(&p, b"{}").unwrap();
+        let got = std::fs::metadata(&p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(
+            got, want,
+            "write_atomic gives {got:o}, a plain file {want:o}"
+        );
+        assert!(
+            got & 0o044 != 0 || want & 0o044 == 0,
+            "readable by others where the umask allows"
+        );
+    }
 }
