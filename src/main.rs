@@ -1,6 +1,13 @@
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
+    // A closed stdout (`forcesweep eval --json | head -c 10`) ends the process quietly, as it does for other Unix
+    // tools, instead of panicking in println!: Rust ignores SIGPIPE by default, so restore its default action.
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to SIG_DFL before any thread starts has no preconditions.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = match forcesweep::cli::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return forcesweep::cli::parse_failure(e),

@@ -207,3 +207,29 @@ fn bad_input_is_one_line_naming_the_argument() {
         assert!(out.is_empty(), "{full:?}: nothing on stdout");
     }
 }
+
+#[test]
+fn a_closed_stdout_ends_eval_quietly() {
+    // the reader goes away before eval prints (`forcesweep eval --json | head -c 0`): no panic, no message
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_forcesweep"))
+        .args([
+            "eval",
+            "--q",
+            "2.2,-1.2,1.77,-2.58",
+            "--at",
+            "2:1.0",
+            "--json",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("runs the binary");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !err.contains("panicked") && !err.contains("Broken pipe"),
+        "{err}"
+    );
+    assert!(err.is_empty(), "nothing on stderr: {err}");
+}
