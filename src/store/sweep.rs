@@ -232,19 +232,23 @@ pub fn merge_to_dir(dirs: &[PathBuf], out: &Path, overwrite: bool) -> anyhow::Re
         join_field(&shards.dirs, name, &shape, dir)?;
     }
     summary(&job, s0.files.clone(), &result).write(dir)?;
-    let mut elapsed = 0.0;
-    let mut chunk = 0;
-    for d in &shards.dirs {
-        let r = SweepRun::read(d)?;
-        elapsed += r.elapsed_s;
-        chunk = r.chunk_cells;
-    }
-    let mut run = SweepRun {
+    // where the merged sweep ran: the shards' device and engine (checked alike), their summed time
+    let runs = shards
+        .dirs
+        .iter()
+        .map(|d| SweepRun::read(d))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let run = SweepRun {
+        engine: runs[0].engine.clone(),
         device: s0.device.clone(),
-        shards: Some(shards.shards.len()),
-        ..run_record(None, elapsed, chunk, 1)
+        shards: Some(runs.len()),
+        ..run_record(
+            None,
+            runs.iter().map(|r| r.elapsed_s).sum(),
+            runs[0].chunk_cells,
+            1,
+        )
     };
-    run.engine = SweepRun::read(&shards.dirs[0])?.engine;
     run.write(dir)?;
     write_inputs(&job, dir)?;
     target.commit()?;

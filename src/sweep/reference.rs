@@ -50,13 +50,7 @@ fn cpu_chunk(spec: &SweepSpec, start: u64, cells: usize) -> Vec<f32> {
         .map(|bi| {
             let len = BLOCK.min(cells - bi * BLOCK);
             let mut block = vec![0f32; fields * len];
-            let mut row = vec![f64::NAN; fields];
-            for c in 0..len {
-                cell_into(spec, start as usize + bi * BLOCK + c, &mut row);
-                for (f, v) in row.iter().enumerate() {
-                    block[f * len + c] = *v as f32;
-                }
-            }
+            block_into(spec, start as usize + bi * BLOCK, len, &mut block);
             block
         })
         .collect();
@@ -70,23 +64,58 @@ fn cpu_chunk(spec: &SweepSpec, start: u64, cells: usize) -> Vec<f32> {
     out
 }
 
+/// Calls `$body` with the const `N` of the arm's size for 3…16 links (the fixed-size twin), else `$other`.
+macro_rules! by_size {
+    ($spec:expr, $body:ident, $other:expr) => {
+        by_size!(@ $spec, $body, $other, 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+    };
+    (@ $spec:expr, $body:ident, $other:expr, $($n:literal)*) => {
+        match $spec.model.n() {
+            $($n => $body!($n),)*
+            _ => $other,
+        }
+    };
+}
+
+/// The `len` cells from `first`, field-major into `block` (`block[f · len + c]`): on the fixed-size twin for
+/// arms of 3…16 links (its arm built once per block), else on [`cpu_cell`].
+fn block_into(spec: &SweepSpec, first: usize, len: usize, block: &mut [f32]) {
+    let fields = spec.layout().fields();
+    let mut row = vec![f64::NAN; fields];
+    let mut put = |c: usize, row: &[f64]| {
+        for (f, v) in row.iter().enumerate() {
+            block[f * len + c] = *v as f32;
+        }
+    };
+    macro_rules! fixed {
+        ($n:literal) => {{
+            let arm = FixedArm::<$n>::new(&spec.model);
+            for c in 0..len {
+                fixed_cell(&arm, spec, first + c, &mut row);
+                put(c, &row);
+            }
+        }};
+    }
+    by_size!(spec, fixed, {
+        for c in 0..len {
+            put(c, &cpu_cell(spec, first + c));
+        }
+    })
+}
+
 /// One cell's row in the full layout, what the engine computes: on the fixed-size twin
 /// ([`crate::cpu::fixed`]) for arms of 3…16 links, else on [`cpu_cell`], the readable definition.
 pub fn cell_into(spec: &SweepSpec, cell: usize, row: &mut [f64]) {
     macro_rules! fixed {
-        ($($n:literal)*) => {
-            match spec.model.n() {
-                $($n => fixed_cell::<$n>(spec, cell, row),)*
-                _ => row.copy_from_slice(&cpu_cell(spec, cell)),
-            }
+        ($n:literal) => {
+            fixed_cell(&FixedArm::<$n>::new(&spec.model), spec, cell, row)
         };
     }
-    fixed!(3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+    by_size!(spec, fixed, row.copy_from_slice(&cpu_cell(spec, cell)))
 }
 
 /// [`cpu_cell`] on [`crate::cpu::fixed`]: the same values, without allocation.
-fn fixed_cell<const N: usize>(spec: &SweepSpec, cell: usize, row: &mut [f64]) {
-    let arm = FixedArm::<N>::new(&spec.model);
+fn fixed_cell<const N: usize>(arm: &FixedArm<N>, spec: &SweepSpec, cell: usize, row: &mut [f64]) {
     let lay = spec.layout();
     let mut free = [0.0f64; N];
     let mut rest = cell;
@@ -96,13 +125,14 @@ fn fixed_cell<const N: usize>(spec: &SweepSpec, cell: usize, row: &mut [f64]) {
     }
     let free = &free[..N - 2];
     let mut cs = [(0.0f64, 0.0f64); N];
-    let (base, theta_base) = fixed::free_part(&arm, free, &mut cs[..N - 2]);
+    let (base, theta_base) = fixed::free_part(arm, free, &mut cs[..N - 2]);
     let atan_r = (spec.target.y - base[1]).atan2(spec.target.x - base[0]);
-    let mut m = [[0.0f64; 5]; 64];
+    const PER_CALL: usize = 64;
+    let mut m = [[0.0f64; 5]; PER_CALL];
     row.fill(f64::NAN);
     for (b, branch) in Branch::BOTH.iter().enumerate() {
         let closed = fixed::close(
-            &arm,
+            arm,
             free,
             base,
             theta_base,
@@ -120,9 +150,9 @@ fn fixed_cell<const N: usize>(spec: &SweepSpec, cell: usize, row: &mut [f64]) {
         row[lay.q(b, 1)] = q[N - 1];
         for (k0, points) in spec.points.chunks(m.len()).enumerate() {
             let out = &mut m[..points.len()];
-            fixed::measures(&arm, &cs, points, spec.force_dir, out);
+            fixed::measures(arm, &cs, points, spec.force_dir, out);
             for (k, v) in out.iter().enumerate() {
-                let f0 = lay.measure(b, k0 * 64 + k, 0);
+                let f0 = lay.measure(b, k0 * PER_CALL + k, 0);
                 row[f0..f0 + MEASURES.len()].copy_from_slice(v);
             }
         }
