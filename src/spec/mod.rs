@@ -3,6 +3,8 @@
 //! [`ChunkEngine`] trait that the WGSL kernel ([`crate::gpu::sweep`]) and the f64 reference
 //! ([`crate::sweep::reference`]) implement, so that the sweep driver ([`crate::sweep`]) names neither.
 
+pub mod manifold;
+
 use anyhow::bail;
 use nalgebra::Vector2;
 

@@ -1,0 +1,133 @@
+//! What a sweep of a spatial arm's self-motion manifold computes (`shared/spatial.md`, "The redundant space of a
+//! target"), and the [`ManifoldEngine`] trait that the WGSL kernel ([`crate::gpu::manifold`]) and the f64 twin
+//! implement, so that the driver names neither.
+//!
+//! **Coverage.** A spatial chain has no closed form for its redundant space 𝒜(x_d), so it is covered by a grid
+//! over chosen *free* joints (C order, numpy's `linspace` per axis, [`Axis`]), and at every cell the other,
+//! *solved* joints are found by Newton's method from each of a fixed list of *seeds* (several seeds reach the
+//! several branches). A *sample* is one (cell, seed) pair, flat index `cell · seeds + seed`.
+//!
+//! **Newton's method** ([`Newton`]; the same on both engines, the f64 twin in `crate::cpu::manifold` documents
+//! it once): starting from q = (free values of the cell, solved values of the seed), `iterations` damped
+//! least-squares steps on the solved joints only, q_S ← q_S + J_Sᵀ (J_S J_Sᵀ + λ² I)⁻¹ e(q), where J_S holds the
+//! task Jacobian's columns of the solved joints and e is the task error: x_d − x(q) (position task), stacked with
+//! ½ vee(R_d Rᵀ − R R_dᵀ) (pose task; zero exactly where R = R_d within a half turn). Every sample runs the same
+//! number of steps (no early exit: on a GPU the whole SIMD group would wait for its slowest lane anyway). A
+//! sample is in 𝒜 when, after the steps, ‖x_d − x(q)‖ ≤ `tol_pos`, the rotation angle of R_d Rᵀ is ≤ `tol_rot`
+//! (pose task), every joint is within its limits and H is positive definite; its measures are then those of
+//! [`crate::spec::MEASURES`] at q, for each force point.
+
+use crate::cpu::arm::{Arm, Task};
+use crate::cpu::ik::Axis;
+use crate::model::chain::ChainPoint;
+
+/// A sample in 𝒜.
+pub const STATUS_VALID: u8 = 0;
+/// Newton's method did not reach the target within the tolerances.
+pub const STATUS_NOT_CONVERGED: u8 = 1;
+/// It did, outside the joint limits.
+pub const STATUS_OUTSIDE_LIMITS: u8 = 2;
+/// It did, within the limits, where the measures are undefined (J_S J_Sᵀ, J Jᵀ or H singular in the engine's precision).
+pub const STATUS_SINGULAR: u8 = 3;
+
+/// The parameters of Newton's method on the solved joints.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Newton {
+    /// Steps per sample (all of them taken).
+    pub iterations: u32,
+    /// λ of the damped least-squares step (m).
+    pub damping: f64,
+    /// The largest position residual of a sample in 𝒜 (m).
+    pub tol_pos: f64,
+    /// The largest rotation angle residual of a sample in 𝒜 (rad, pose task).
+    pub tol_rot: f64,
+}
+
+/// What a manifold sweep computes.
+#[derive(Debug, Clone)]
+pub struct ManifoldSpec {
+    /// The chain and its task ([`Task::Position`] or [`Task::Pose`]).
+    pub arm: Arm,
+    /// The held tip position x_d (world, m).
+    pub target: [f64; 3],
+    /// The held tip orientation R_d (world; rows), pose task only.
+    pub target_rot: Option<[[f64; 3]; 3]>,
+    /// The free joints (indices into q, ascending) and their grid axes, one per free joint.
+    pub free: Vec<usize>,
+    pub axes: Vec<Axis>,
+    /// The solved joints (the others, ascending).
+    pub solved: Vec<usize>,
+    /// The seeds: each the start values of the solved joints, in the order of `solved`.
+    pub seeds: Vec<Vec<f64>>,
+    /// Per joint, [lower, upper] (±∞ where unlimited or with `--limits none`).
+    pub limits: Vec<[f64; 2]>,
+    /// The force points.
+    pub points: Vec<ChainPoint>,
+    /// The unit force direction F̃₀ of ψ_F (world).
+    pub force_dir: [f64; 3],
+    pub newton: Newton,
+}
+
+impl ManifoldSpec {
+    /// Grid cells (the product of the axes' counts).
+    pub fn cells(&self) -> u64 {
+        self.axes.iter().map(|a| a.count as u64).product()
+    }
+
+    /// Samples: cells × seeds.
+    pub fn samples(&self) -> u64 {
+        self.cells() * self.seeds.len() as u64
+    }
+
+    /// The free joints' values at flat cell `cell` (C order, the last axis fastest).
+    pub fn free_values(&self, mut cell: u64) -> Vec<f64> {
+        let mut v = vec![0.0; self.axes.len()];
+        for (k, a) in self.axes.iter().enumerate().rev() {
+            v[k] = a.value((cell % a.count as u64) as usize);
+            cell /= a.count as u64;
+        }
+        v
+    }
+
+    /// The configuration at which Newton's method starts for sample `i`.
+    pub fn start(&self, i: u64) -> Vec<f64> {
+        let s = self.seeds.len() as u64;
+        let mut q = vec![0.0; self.arm.n()];
+        for (&j, v) in self.free.iter().zip(self.free_values(i / s)) {
+            q[j] = v;
+        }
+        for (&j, &v) in self.solved.iter().zip(&self.seeds[(i % s) as usize]) {
+            q[j] = v;
+        }
+        q
+    }
+
+    /// The task dimension m (3 or 6).
+    pub fn m(&self) -> usize {
+        self.arm.task.m()
+    }
+
+    /// Whether the task holds the orientation too.
+    pub fn pose(&self) -> bool {
+        self.arm.task == Task::Pose
+    }
+}
+
+/// What an engine computed for samples `start .. start + count`: per sample its status, its configuration q
+/// (n values: where Newton's method ended, whatever the status) and, per force point, the five measures
+/// (`values[(i · points + p) · 5 + m]`, NaN unless the status is [`STATUS_VALID`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ManifoldChunk {
+    pub start: u64,
+    pub status: Vec<u8>,
+    pub q: Vec<f32>,
+    pub values: Vec<f32>,
+}
+
+/// Who computes the samples of a manifold sweep: the GPU kernel or the f64 twin.
+pub trait ManifoldEngine {
+    /// The most samples one call may ask for.
+    fn max_chunk(&self) -> usize;
+    /// Computes samples `start .. start + count` of `spec`.
+    fn run(&mut self, spec: &ManifoldSpec, start: u64, count: usize) -> anyhow::Result<ManifoldChunk>;
+}
