@@ -251,6 +251,56 @@ fn stage_mirrors_match_naga_layout() {
     }
 }
 
+#[test]
+fn chain_stage_mirrors_match_naga_layout() {
+    use forcesweep::gpu::chain_stages::{
+        specialise, GpuChainStageIn, GpuChainStageOut, GpuChainStageParams,
+    };
+    macro_rules! members {
+        ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
+    }
+    let module = naga::front::wgsl::parse_str(&specialise(7, 3)).expect("chain_stages.wgsl parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    check(
+        &module,
+        &layouter,
+        "ChainStageParams",
+        size_of::<GpuChainStageParams>(),
+        align_of::<GpuChainStageParams>(),
+        members!(GpuChainStageParams: cases, _pad0, _pad1, _pad2),
+    );
+    check(
+        &module,
+        &layouter,
+        "ChainStageIn",
+        size_of::<GpuChainStageIn>(),
+        align_of::<GpuChainStageIn>(),
+        members!(GpuChainStageIn: q, v, m, offset, dir, body, _pad0, _pad1, _pad2),
+    );
+    check(
+        &module,
+        &layouter,
+        "ChainStageOut",
+        size_of::<GpuChainStageOut>(),
+        align_of::<GpuChainStageOut>(),
+        members!(GpuChainStageOut: pos, jt_lin, jt_ang, jf_lin, tip_rot, tip, point, measures, small, h, hinv_v),
+    );
+    // the spatial prelude validates for every chain size and both tasks
+    for n in 1..=MAX_LINKS {
+        for m in [3, 6] {
+            let module = naga::front::wgsl::parse_str(&specialise(n, m))
+                .unwrap_or_else(|e| panic!("chain_stages n = {n}, m = {m}: {e}"));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("chain_stages n = {n}, m = {m}: {e:?}"));
+        }
+    }
+}
+
 /// The value of the module-scope constant `name`, as naga evaluates it.
 fn wgsl_u32(module: &naga::Module, name: &str) -> Option<u32> {
     let (_, c) = module

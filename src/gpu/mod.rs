@@ -38,6 +38,8 @@ pub fn kernel_source(kernel: &str, n: usize, consts: &[WgslConst]) -> String {
     format!("{header}\n{ARM_PRELUDE}\n{kernel}")
 }
 
+pub mod chain;
+pub mod chain_stages;
 pub mod heatmap;
 pub mod reduce;
 pub mod rollout;

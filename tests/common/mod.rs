@@ -1,6 +1,8 @@
 //! Seeded random arms and configurations shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod chains;
+
 use forcesweep::cpu::BodyPoint;
 use forcesweep::model::Model;
 use rand::{Rng, SeedableRng};

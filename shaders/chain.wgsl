@@ -1,0 +1,418 @@
+// Spatial chain mathematics shared by the spatial compute kernels (shaders/chain_stages.wgsl,
+// shaders/manifold.wgsl, shaders/capability.wgsl), f32: the prelude of URDF arms as shaders/arm.wgsl is the
+// planar arms'. crate::gpu::chain_kernel_source writes a header of constants generated from the Rust side (N the
+// joint count, M the task dimension 3 or 6, WG, MAX_LINKS, CHAIN_HEADER, CHAIN_STRIDE and each kernel's own),
+// then this prelude, then the kernel. Every function is a port of an f64 twin in crate::cpu (named in its
+// comment), where the mathematics is documented; tests/gpu_chain_stages.rs holds each one against its twin on
+// the Panda and on random chains.
+//
+// The chain (crate::gpu::chain::pack) is an array of vec4<f32> the kernel supplies through
+// `fn chain_word(i: u32) -> vec4<f32>`:
+//   word 0..2   the tip frame in the last body's frame: rows (R_i0, R_i1, R_i2, t_i)
+//   word 3      gravity (x, y, z), a world vector; w = +∞ (WGSL has no literal for it)
+//   then per joint k, at CHAIN_HEADER + CHAIN_STRIDE·k:
+//   +0..+2      the joint's origin in the previous body's frame at q = 0: rows (R_i0, R_i1, R_i2, t_i)
+//   +3          the unit axis in the joint frame, w = 1 for a prismatic joint, 0 for a revolute one
+//   +4          body k's centre of mass in its frame, w = its mass
+//   +5          its inertia tensor about the centre of mass: (I_xx, I_yy, I_zz, the joint's damping B)
+//   +6          (I_xy, I_xz, I_yz, 0)
+//   +7          the joint's limits (lower, upper, 0, 0), ±3.4e38 where there are none
+//
+// Functions: chain_frames (forward kinematics), chain_point, chain_tip, chain_tip_rotation (points and the tip
+// frame), chain_columns (Jacobian columns of a body point), chain_inertia (H by CRBA, and its Cholesky factor),
+// chain_h (an entry of H), chain_solve (H⁻¹ b), sigma_max3 (σ_max of a 3×3 matrix), chain_measures (ψ⁺, ψ̄, ψ_F⁺,
+// ψ̄_F and s of a force point).
+//
+// As in arm.wgsl, loops run over the full 0..N with masks instead of run-time bounds, and no private array is
+// indexed by a run-time value, so that the driver can unroll the loops and keep the arrays in registers.
+
+// per-invocation scratch: each body's world rotation, origin and joint axis (chain_frames); H's strict upper
+// triangle with its Cholesky factor L in the lower triangle and on the diagonal, H's diagonal apart, and 1/L_jj
+// (chain_inertia)
+var<private> fr_rot: array<mat3x3<f32>, N>;
+var<private> fr_pos: array<vec3<f32>, N>;
+var<private> fr_axis: array<vec3<f32>, N>;
+var<private> hm: array<f32, N * N>;
+var<private> h_diag: array<f32, N>;
+var<private> h_inv_d: array<f32, N>;
+
+fn joint_word(k: u32, w: u32) -> vec4<f32> {
+    return chain_word(CHAIN_HEADER + CHAIN_STRIDE * k + w);
+}
+
+fn prismatic(k: u32) -> bool {
+    return joint_word(k, 3u).w > 0.5;
+}
+
+// The rigid transform stored as three rows (R_i0, R_i1, R_i2, t_i) from word `w`: its rotation.
+fn rows_rotation(w0: vec4<f32>, w1: vec4<f32>, w2: vec4<f32>) -> mat3x3<f32> {
+    return transpose(mat3x3<f32>(w0.xyz, w1.xyz, w2.xyz));
+}
+
+// The rotation by angle θ (cos c, sin s) about the unit axis a (Rodrigues; glam's DAffine3::from_axis_angle on
+// the f64 path): c I + s [a]ₓ + (1 − c) a aᵀ.
+fn axis_rotation(a: vec3<f32>, c: f32, s: f32) -> mat3x3<f32> {
+    let t = 1.0 - c;
+    return mat3x3<f32>(
+        vec3<f32>(c + t * a.x * a.x, t * a.x * a.y + s * a.z, t * a.x * a.z - s * a.y),
+        vec3<f32>(t * a.x * a.y - s * a.z, c + t * a.y * a.y, t * a.y * a.z + s * a.x),
+        vec3<f32>(t * a.x * a.z + s * a.y, t * a.y * a.z - s * a.x, c + t * a.z * a.z),
+    );
+}
+
+// Forward kinematics (crate::cpu::rigid::frames_into): ᵂT_k = ᵂT_{k−1} · origin_k · M_k(q_k), M_k a rotation by
+// q_k about axis_k (revolute) or a translation by q_k along it (prismatic); the world axis a_k = ᵂR_{k−1} R_o a.
+fn chain_frames(q: array<f32, N>) {
+    var r = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+    var o = vec3<f32>(0.0, 0.0, 0.0);
+    for (var k = 0u; k < N; k++) {
+        let w0 = joint_word(k, 0u);
+        let w1 = joint_word(k, 1u);
+        let w2 = joint_word(k, 2u);
+        let a = joint_word(k, 3u).xyz;
+        let pr = prismatic(k);
+        let rj = r * rows_rotation(w0, w1, w2);
+        let wa = rj * a;
+        o = o + r * vec3<f32>(w0.w, w1.w, w2.w) + select(0.0, q[k], pr) * wa;
+        let angle = select(q[k], 0.0, pr);
+        r = rj * axis_rotation(a, cos(angle), sin(angle));
+        fr_rot[k] = r;
+        fr_pos[k] = o;
+        fr_axis[k] = wa;
+    }
+}
+
+// The world position of the point `offset` on body `body` (crate::cpu::rigid::Frames::world). Needs
+// chain_frames.
+fn chain_point(body: u32, offset: vec3<f32>) -> vec3<f32> {
+    var r = vec3<f32>(0.0, 0.0, 0.0);
+    for (var k = 0u; k < N; k++) {
+        r = select(r, fr_pos[k] + fr_rot[k] * offset, k == body);
+    }
+    return r;
+}
+
+// The tip frame's origin (crate::cpu::arm::Arm::tip). Needs chain_frames.
+fn chain_tip() -> vec3<f32> {
+    let t = vec3<f32>(chain_word(0u).w, chain_word(1u).w, chain_word(2u).w);
+    return fr_pos[N - 1u] + fr_rot[N - 1u] * t;
+}
+
+// The tip frame's world rotation (crate::cpu::arm::Arm::tip_rotation). Needs chain_frames.
+fn chain_tip_rotation() -> mat3x3<f32> {
+    return fr_rot[N - 1u] * rows_rotation(chain_word(0u), chain_word(1u), chain_word(2u));
+}
+
+// Linear and angular Jacobian columns of a body point.
+struct Cols {
+    lin: array<vec3<f32>, N>,
+    ang: array<vec3<f32>, N>,
+}
+
+// The columns of the world point r on body `body` (crate::cpu::rigid::columns_into): column j ≤ body is
+// [a_j × (r − o_j); a_j] for a revolute joint, [a_j; 0] for a prismatic one; zero beyond `body`. Needs
+// chain_frames.
+fn chain_columns(body: u32, r: vec3<f32>) -> Cols {
+    var c: Cols;
+    for (var j = 0u; j < N; j++) {
+        let a = fr_axis[j];
+        let pr = prismatic(j);
+        let on = j <= body;
+        c.lin[j] = select(vec3<f32>(0.0), select(cross(a, r - fr_pos[j]), a, pr), on);
+        c.ang[j] = select(vec3<f32>(0.0), a, on && !pr);
+    }
+    return c;
+}
+
+// The inertia tensor of a point mass m at d from the reference point: m (|d|² E − d dᵀ)
+// (crate::model::chain::point_tensor).
+fn point_tensor(m: f32, d: vec3<f32>) -> mat3x3<f32> {
+    let dd = dot(d, d);
+    return m * mat3x3<f32>(
+        vec3<f32>(dd - d.x * d.x, -d.y * d.x, -d.z * d.x),
+        vec3<f32>(-d.x * d.y, dd - d.y * d.y, -d.z * d.y),
+        vec3<f32>(-d.x * d.z, -d.y * d.z, dd - d.z * d.z),
+    );
+}
+
+// A composite rigid body in world coordinates: mass, centre of mass, inertia tensor about it.
+struct Body {
+    m: f32,
+    c: vec3<f32>,
+    i: mat3x3<f32>,
+}
+
+// Body k's inertia in the world (crate::cpu::rigid::dynamics::world_inertia_of): c = o + R c_b, I = R I_b Rᵀ.
+fn world_body(k: u32) -> Body {
+    let w4 = joint_word(k, 4u);
+    let w5 = joint_word(k, 5u);
+    let w6 = joint_word(k, 6u);
+    let ib = mat3x3<f32>(
+        vec3<f32>(w5.x, w6.x, w6.y),
+        vec3<f32>(w6.x, w5.y, w6.z),
+        vec3<f32>(w6.y, w6.z, w5.z),
+    );
+    let r = fr_rot[k];
+    return Body(w4.w, fr_pos[k] + r * w4.xyz, r * ib * transpose(r));
+}
+
+// Two bodies as one (crate::model::chain::RigidInertia::combined): the masses add, the centre of mass is their
+// weighted mean, the tensors move to it by the parallel-axis theorem; a massless pair keeps the first's centre.
+fn combined(a: Body, b: Body) -> Body {
+    let m = a.m + b.m;
+    let c = select(a.c, (a.c * a.m + b.c * b.m) / m, m > 0.0);
+    return Body(m, c, a.i + point_tensor(a.m, a.c - c) + b.i + point_tensor(b.m, b.c - c));
+}
+
+// H(q) by CRBA (crate::cpu::rigid::dynamics::crba_with): the composite C_j of bodies j…n−1 moving with joint j at
+// unit speed has momentum p = m a_j × (c − o_j) and angular momentum I_C a_j about its centre (revolute; p = m a_j,
+// no angular momentum for a prismatic joint), and H_ij (i ≤ j) = a_i · (L + (c − o_i) × p) (revolute i) or
+// a_i · p (prismatic i). Then the Cholesky factor H = L Lᵀ (nalgebra's on the f64 path) in place. False if H is
+// not positive definite. Needs chain_frames.
+fn chain_inertia() -> bool {
+    var comp = Body(0.0, vec3<f32>(0.0), mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0)));
+    for (var kk = 0u; kk < N; kk++) {
+        let j = N - 1u - kk;
+        comp = combined(world_body(j), comp);
+        let a = fr_axis[j];
+        let pj = prismatic(j);
+        let p = select(cross(a, comp.c - fr_pos[j]) * comp.m, a * comp.m, pj);
+        let l = select(comp.i * a, vec3<f32>(0.0), pj);
+        for (var i = 0u; i < N; i++) {
+            let v = select(dot(fr_axis[i], l + cross(comp.c - fr_pos[i], p)), dot(fr_axis[i], p), prismatic(i));
+            hm[i * N + j] = select(hm[i * N + j], v, i < j);
+            h_diag[j] = select(h_diag[j], v, i == j);
+        }
+    }
+    var ok = true;
+    for (var j = 0u; j < N; j++) {
+        for (var i = 0u; i < N; i++) {
+            // H_ij with i ≥ j, from the upper triangle or the diagonal
+            var acc = select(hm[j * N + i], h_diag[j], i == j);
+            for (var k = 0u; k < N; k++) {
+                acc -= select(0.0, hm[i * N + k] * hm[j * N + k], k < j);
+            }
+            if (i == j) {
+                ok = ok && acc > 0.0;
+                let d = sqrt(max(acc, 1e-30));
+                hm[j * N + j] = d;
+                h_inv_d[j] = 1.0 / d;
+            } else if (i > j) {
+                hm[i * N + j] = acc * h_inv_d[j];
+            }
+        }
+    }
+    return ok;
+}
+
+// H_ij from chain_inertia's storage.
+fn chain_h(i: u32, j: u32) -> f32 {
+    return select(hm[min(i, j) * N + max(i, j)], h_diag[i], i == j);
+}
+
+// H⁻¹ b from the Cholesky factor of chain_inertia: forward, then back substitution (nalgebra's Cholesky::solve).
+fn chain_solve(b: array<f32, N>) -> array<f32, N> {
+    var x: array<f32, N>;
+    for (var i = 0u; i < N; i++) {
+        var a = b[i];
+        for (var k = 0u; k < N; k++) {
+            a -= select(0.0, hm[i * N + k], k < i) * x[k];
+        }
+        x[i] = a * h_inv_d[i];
+    }
+    for (var kk = 0u; kk < N; kk++) {
+        let i = N - 1u - kk;
+        var a = x[i];
+        for (var k = 0u; k < N; k++) {
+            a -= select(0.0, hm[k * N + i], k > i) * x[k];
+        }
+        x[i] = a * h_inv_d[i];
+    }
+    return x;
+}
+
+// Sweeps of the cyclic Jacobi method in sigma_max3: it converges quadratically, and four sweeps take a 3×3
+// symmetric matrix to diagonal in f32.
+const JACOBI_SWEEPS: u32 = 5u;
+
+// The rotation of cyclic Jacobi that zeroes the (p, q) entry of a symmetric matrix with entries app, aqq, apq:
+// (cos, sin), the identity where apq = 0 (Golub & Van Loan, Algorithm 8.5.1, the smaller rotation).
+fn jacobi_rotation(app: f32, aqq: f32, apq: f32) -> vec2<f32> {
+    let tau = (aqq - app) / (2.0 * apq);
+    let t = sign(tau) / (abs(tau) + sqrt(1.0 + tau * tau));
+    let tt = select(select(t, 1.0, tau == 0.0), 0.0, apq == 0.0);
+    let c = 1.0 / sqrt(1.0 + tt * tt);
+    return vec2<f32>(c, tt * c);
+}
+
+// The largest eigenvalue of a symmetric 3×3 matrix by cyclic Jacobi (the f64 twin is nalgebra's SVD, through
+// crate::cpu::measures::sigma_max): each rotation G applied as A ← Gᵀ A G.
+fn eig_max3(m: mat3x3<f32>) -> f32 {
+    var a = m;
+    for (var sweep = 0u; sweep < JACOBI_SWEEPS; sweep++) {
+        for (var pair = 0u; pair < 3u; pair++) {
+            let p = select(0u, 1u, pair == 2u);
+            let q = select(1u, 2u, pair >= 1u);
+            let cs = jacobi_rotation(a[p][p], a[q][q], a[p][q]);
+            var g = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+            g[p][p] = cs.x;
+            g[q][q] = cs.x;
+            g[q][p] = cs.y;
+            g[p][q] = -cs.y;
+            a = transpose(g) * a * g;
+            // the rotation zeroes the pair in exact arithmetic: drop what rounding left
+            a[p][q] = 0.0;
+            a[q][p] = 0.0;
+        }
+    }
+    return max(a[0][0], max(a[1][1], a[2][2]));
+}
+
+// σ_max of a 3×3 matrix: √λ_max(AᵀA) (crate::cpu::measures::sigma_max on the f64 path).
+fn sigma_max3(a: mat3x3<f32>) -> f32 {
+    return sqrt(max(eig_max3(transpose(a) * a), 0.0));
+}
+
+// An M×M symmetric positive definite matrix's Cholesky factor, row-major, with 1/L_jj; ok = positive definite
+// with every pivot L_jj² > 1e-12 · max_i A_ii (the f32 singularity rule of the spatial kernels).
+struct SmallChol {
+    l: array<f32, M * M>,
+    inv_d: array<f32, M>,
+    ok: bool,
+}
+
+fn small_chol(a: array<f32, M * M>) -> SmallChol {
+    var c: SmallChol;
+    var scale = 0.0;
+    for (var i = 0u; i < M; i++) {
+        scale = max(scale, a[i * M + i]);
+    }
+    c.ok = true;
+    for (var j = 0u; j < M; j++) {
+        for (var i = j; i < M; i++) {
+            var acc = a[i * M + j];
+            for (var k = 0u; k < j; k++) {
+                acc -= c.l[i * M + k] * c.l[j * M + k];
+            }
+            if (i == j) {
+                c.ok = c.ok && acc > 1e-12 * scale;
+                let d = sqrt(max(acc, 1e-30));
+                c.l[j * M + j] = d;
+                c.inv_d[j] = 1.0 / d;
+            } else {
+                c.l[i * M + j] = acc * c.inv_d[j];
+            }
+        }
+    }
+    return c;
+}
+
+// A⁻¹ B for B of M rows and 3 columns (row-major), from small_chol's factor.
+fn small_solve3(c: SmallChol, b: array<f32, M * 3>) -> array<f32, M * 3> {
+    var x = b;
+    for (var col = 0u; col < 3u; col++) {
+        for (var i = 0u; i < M; i++) {
+            var s = x[i * 3u + col];
+            for (var k = 0u; k < i; k++) {
+                s -= c.l[i * M + k] * x[k * 3u + col];
+            }
+            x[i * 3u + col] = s * c.inv_d[i];
+        }
+        for (var ii = 0u; ii < M; ii++) {
+            let i = M - 1u - ii;
+            var s = x[i * 3u + col];
+            for (var k = i + 1u; k < M; k++) {
+                s -= c.l[k * M + i] * x[k * 3u + col];
+            }
+            x[i * 3u + col] = s * c.inv_d[i];
+        }
+    }
+    return x;
+}
+
+// Row i < M, column k of the task Jacobian (crate::cpu::arm::Arm::jacobian): the tip's linear rows, then for the
+// pose task (M = 6) its angular rows.
+fn task_entry(jt: Cols, i: u32, k: u32) -> f32 {
+    return select(jt.lin[k], jt.ang[k], i >= 3u)[i % 3u];
+}
+
+// The translational 3×3 block (rows 0…2) of an M×3 row-major matrix, as a mat3x3 (columns).
+fn top_block(x: array<f32, M * 3>) -> mat3x3<f32> {
+    return transpose(mat3x3<f32>(
+        vec3<f32>(x[0], x[1], x[2]),
+        vec3<f32>(x[3], x[4], x[5]),
+        vec3<f32>(x[6], x[7], x[8]),
+    ));
+}
+
+struct ChainMeasures {
+    // crate::spec::MEASURES: ψ⁺, ψ̄, ψ_F⁺, ψ̄_F, s
+    psi_pinv: f32,
+    psi_dyn: f32,
+    psi_f_pinv: f32,
+    psi_f_dyn: f32,
+    s: f32,
+    // J J_ᵀ or J H⁻¹ Jᵀ failed small_chol's rule (ψ and ψ_F are then +∞, s stays finite)
+    singular: bool,
+}
+
+// The five measures of a force point with Jacobian columns jf (crate::cpu::measures::sweep_measures_arm, and for
+// the pose task the translational blocks of crate::cpu::measures::evaluate_arm): with Y = H⁻¹ J_Fᵀ, X = H⁻¹ Jᵀ,
+// G = J Jᵀ and Λ⁻¹ = J X, J⁺ᵀ J_Fᵀ = G⁻¹ J J_Fᵀ (eqs. 10, 18), J̄ᵀ J_Fᵀ = Λ J Y (eq. 26) and s = σ_max(J Y)
+// (eq. 31); ψ_F = ‖(J#ᵀ J_Fᵀ) F̃₀‖ (eq. 16) for the unit direction `dir`. Each on its translational block. Needs
+// chain_frames and chain_inertia.
+fn chain_measures(jt: Cols, jf: Cols, dir: vec3<f32>) -> ChainMeasures {
+    var y: array<array<f32, N>, 3>;
+    for (var r = 0u; r < 3u; r++) {
+        var row: array<f32, N>;
+        for (var k = 0u; k < N; k++) {
+            row[k] = jf.lin[k][r];
+        }
+        y[r] = chain_solve(row);
+    }
+    var g: array<f32, M * M>;
+    var lam_inv: array<f32, M * M>;
+    var jjf: array<f32, M * 3>;
+    var jy: array<f32, M * 3>;
+    for (var i = 0u; i < M; i++) {
+        var row: array<f32, N>;
+        for (var k = 0u; k < N; k++) {
+            row[k] = task_entry(jt, i, k);
+        }
+        let x = chain_solve(row);
+        for (var c = 0u; c < M; c++) {
+            var sg = 0.0;
+            var sl = 0.0;
+            for (var k = 0u; k < N; k++) {
+                let e = task_entry(jt, c, k);
+                sg += row[k] * e;
+                sl += x[k] * e;
+            }
+            g[i * M + c] = sg;
+            lam_inv[i * M + c] = sl;
+        }
+        for (var c = 0u; c < 3u; c++) {
+            var sf = 0.0;
+            var sy = 0.0;
+            for (var k = 0u; k < N; k++) {
+                sf += row[k] * jf.lin[k][c];
+                sy += row[k] * y[c][k];
+            }
+            jjf[i * 3u + c] = sf;
+            jy[i * 3u + c] = sy;
+        }
+    }
+    let cg = small_chol(g);
+    let cl = small_chol(lam_inv);
+    let a_pinv = top_block(small_solve3(cg, jjf));
+    let a_dyn = top_block(small_solve3(cl, jy));
+    var out: ChainMeasures;
+    out.singular = !(cg.ok && cl.ok);
+    let inf = chain_word(3u).w;
+    out.psi_pinv = select(sigma_max3(a_pinv), inf, out.singular);
+    out.psi_dyn = select(sigma_max3(a_dyn), inf, out.singular);
+    out.psi_f_pinv = select(length(a_pinv * dir), inf, out.singular);
+    out.psi_f_dyn = select(length(a_dyn * dir), inf, out.singular);
+    out.s = sigma_max3(top_block(jy));
+    return out;
+}

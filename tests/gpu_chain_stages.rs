@@ -1,0 +1,338 @@
+//! Stage tests of the spatial prelude (shaders/chain.wgsl), run by the chain stage kernel
+//! (shaders/chain_stages.wgsl, crate::gpu::chain_stages) on the Panda and on seeded random chains (n = 3…9,
+//! one joint in five prismatic), for the position (m = 3) and the pose task (m = 6), against the f64 twins in
+//! src/cpu/: forward kinematics, the tip frame, Jacobian columns, H by CRBA, the Cholesky solve, σ_max of 3×3
+//! matrices and the five measures.
+//!
+//! The twins run on the kernel's own inputs: the chain rounded to f32 as `pack` stores it, and f32-rounded
+//! configurations, so that only the kernel's arithmetic is measured. Every tolerance is a first-order bound in
+//! units of the f32 unit roundoff u = 2⁻²⁴ times the quantity's condition: the chain's length scale for the
+//! kinematics, ‖H‖ for H, κ(H) for solves, κ(H)·κ(J)² for the measures that invert a Gram matrix. Each test
+//! prints its worst error-to-tolerance ratio and fails above 1.
+
+mod common;
+
+use std::sync::OnceLock;
+
+use bytemuck::Zeroable;
+use common::chains::{panda, random_chain, random_point, random_q};
+use common::rng;
+use forcesweep::cpu::arm::{Arm, Task};
+use forcesweep::cpu::inverse::{condition_ratio, generalized, sigma_max, Inverse};
+use forcesweep::cpu::measures::static_map;
+use forcesweep::gpu::chain::urdf_limits;
+use forcesweep::gpu::chain_stages::{ChainStageKernel, GpuChainStageIn, GpuChainStageOut};
+use forcesweep::gpu::Gpu;
+use forcesweep::model::chain::{Chain, ChainPoint};
+use glam::{DAffine3, DMat3, DVec3};
+use nalgebra::{DMatrix, DVector};
+use rand::Rng;
+
+/// The unit roundoff of f32.
+const U: f64 = f32::EPSILON as f64 / 2.0;
+
+fn gpu() -> &'static Gpu {
+    static GPU: OnceLock<Gpu> = OnceLock::new();
+    GPU.get_or_init(|| common::gpu().expect("run_tests runs GPU tests only with an adapter"))
+}
+
+fn r32(v: f64) -> f64 {
+    v as f32 as f64
+}
+
+fn r3(v: DVec3) -> DVec3 {
+    DVec3::new(r32(v.x), r32(v.y), r32(v.z))
+}
+
+fn rm(m: DMat3) -> DMat3 {
+    DMat3::from_cols(r3(m.x_axis), r3(m.y_axis), r3(m.z_axis))
+}
+
+fn ra(t: DAffine3) -> DAffine3 {
+    DAffine3::from_mat3_translation(rm(t.matrix3), r3(t.translation))
+}
+
+/// The chain as the kernel stores it: every number rounded to f32.
+fn rounded(c: &Chain) -> Chain {
+    let mut c = c.clone();
+    for j in &mut c.joints {
+        j.origin = ra(j.origin);
+        j.axis = r3(j.axis);
+    }
+    for b in &mut c.bodies {
+        b.mass = r32(b.mass);
+        b.com = r3(b.com);
+        b.inertia = rm(b.inertia);
+    }
+    c.tip_placement = ra(c.tip_placement);
+    c.gravity = r3(c.gravity);
+    c
+}
+
+/// One case: the configuration, force point and direction as the kernel sees them.
+struct Case {
+    q: Vec<f64>,
+    at: ChainPoint,
+    dir: DVec3,
+    v: Vec<f64>,
+    m: DMat3,
+}
+
+fn input(c: &Case) -> GpuChainStageIn {
+    let mut g = GpuChainStageIn::zeroed();
+    for (k, &v) in c.q.iter().enumerate() {
+        g.q[k] = v as f32;
+        g.v[k] = c.v[k] as f32;
+    }
+    for r in 0..3 {
+        let row = c.m.row(r);
+        g.m[r] = [row.x as f32, row.y as f32, row.z as f32, 0.0];
+    }
+    g.offset = [
+        c.at.offset[0] as f32,
+        c.at.offset[1] as f32,
+        c.at.offset[2] as f32,
+        0.0,
+    ];
+    g.dir = [c.dir.x as f32, c.dir.y as f32, c.dir.z as f32, 0.0];
+    g.body = c.at.body as u32;
+    g
+}
+
+/// Random cases on `chain` (configurations within its limits), f32-rounded.
+fn cases(chain: &Chain, seed: u64, count: usize) -> Vec<Case> {
+    let mut r = rng(seed);
+    (0..count)
+        .map(|_| {
+            let mut at = random_point(&mut r, chain);
+            at.offset = at.offset.map(r32);
+            let dir =
+                r3(DVec3::new(r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0), 0.5).normalize());
+            let m = DMat3::from_cols_array(&std::array::from_fn(|_| r32(r.gen_range(-2.0..2.0))));
+            Case {
+                q: random_q(&mut r, chain).into_iter().map(r32).collect(),
+                at,
+                dir,
+                v: (0..chain.n())
+                    .map(|_| r32(r.gen_range(-1.0..1.0)))
+                    .collect(),
+                m,
+            }
+        })
+        .collect()
+}
+
+/// The worst error-to-tolerance ratio of each quantity, by name.
+#[derive(Default)]
+struct Worst(Vec<(&'static str, f64)>);
+
+impl Worst {
+    fn check(&mut self, what: &'static str, err: f64, tol: f64) {
+        let ratio = if err.is_nan() {
+            f64::INFINITY
+        } else {
+            err / tol
+        };
+        match self.0.iter_mut().find(|(w, _)| *w == what) {
+            Some((_, r)) => *r = r.max(ratio),
+            None => self.0.push((what, ratio)),
+        }
+    }
+
+    fn assert(&self, label: &str) {
+        for (what, r) in &self.0 {
+            eprintln!("{label}: {what}: worst error / tolerance {r:.3}");
+        }
+        let bad: Vec<_> = self
+            .0
+            .iter()
+            .filter(|(_, r)| r.is_nan() || *r > 1.0)
+            .collect();
+        assert!(bad.is_empty(), "{label}: off: {bad:?}");
+    }
+}
+
+fn v3(a: [f32; 4]) -> DVec3 {
+    DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64)
+}
+
+/// The kinematic quantities against rigid::frames and the arm's points and columns.
+fn check_kinematics(w: &mut Worst, arm: &Arm, c: &Case, o: &GpuChainStageOut) {
+    let n = arm.n();
+    let scale = (1.0 + arm.reach()) * 16.0 * n as f64 * U;
+    let fr = arm.frames(&c.q);
+    for k in 0..n {
+        w.check(
+            "chain_frames origin",
+            (v3(o.pos[k]) - fr.pos[k]).length(),
+            scale,
+        );
+    }
+    let tip = arm.chain.tip_point();
+    w.check("chain_tip", (v3(o.tip) - fr.world(tip)).length(), scale);
+    w.check(
+        "chain_point",
+        (v3(o.point) - fr.world(c.at)).length(),
+        scale,
+    );
+    let rt = arm.tip_rotation(&c.q);
+    for r in 0..3 {
+        let err = (v3(o.tip_rot[r]) - rt.row(r)).length();
+        w.check("chain_tip_rotation", err, 16.0 * n as f64 * U);
+    }
+    let (tl, ta) = arm.columns(&fr, tip);
+    let (fl, _) = arm.columns(&fr, c.at);
+    for k in 0..n {
+        w.check(
+            "chain_columns (tip, linear)",
+            (v3(o.jt_lin[k]) - tl[k]).length(),
+            2.0 * scale,
+        );
+        w.check(
+            "chain_columns (tip, angular)",
+            (v3(o.jt_ang[k]) - ta[k]).length(),
+            16.0 * n as f64 * U,
+        );
+        w.check(
+            "chain_columns (force point)",
+            (v3(o.jf_lin[k]) - fl[k]).length(),
+            2.0 * scale,
+        );
+    }
+}
+
+/// H, the solve and σ_max of 3×3 matrices; returns H and κ(H).
+fn check_inertia(w: &mut Worst, arm: &Arm, c: &Case, o: &GpuChainStageOut) -> (DMatrix<f64>, f64) {
+    let n = arm.n();
+    let h = arm.inertia(&c.q);
+    let hmax = h.amax();
+    for i in 0..n {
+        for j in 0..n {
+            let err = (o.h[i * forcesweep::gpu::MAX_LINKS + j] as f64 - h[(i, j)]).abs();
+            w.check("chain_inertia H", err, 64.0 * n as f64 * U * hmax);
+        }
+    }
+    let sv = h.clone().singular_values();
+    let kappa_h = sv.max() / sv.min();
+    w.check(
+        "chain_inertia positive definite",
+        if o.small[2] == 1.0 { 0.0 } else { 2.0 },
+        1.0,
+    );
+    let x = h
+        .clone()
+        .cholesky()
+        .expect("H positive definite")
+        .solve(&DVector::from_column_slice(&c.v));
+    for k in 0..n {
+        let err = (o.hinv_v[k] as f64 - x[k]).abs();
+        w.check("chain_solve", err, 8.0 * n as f64 * U * kappa_h * x.amax());
+    }
+    let m = DMatrix::from_fn(3, 3, |i, j| c.m.row(i)[j]);
+    let s = sigma_max(&m);
+    w.check("sigma_max3", (o.small[1] as f64 - s).abs(), 32.0 * U * s);
+    (h, kappa_h)
+}
+
+/// The rows 0…2 of an m×3 map.
+fn top(m: &DMatrix<f64>) -> DMatrix<f64> {
+    m.rows(0, 3).into_owned()
+}
+
+/// The five measures against their definitions on the translational blocks.
+fn check_measures(
+    w: &mut Worst,
+    arm: &Arm,
+    c: &Case,
+    o: &GpuChainStageOut,
+    h: &DMatrix<f64>,
+    kh: f64,
+) {
+    let n = arm.n() as f64;
+    let j = arm.jacobian(&c.q);
+    let jf = arm.point_jacobian(&c.q, c.at);
+    let dir = DVector::from_column_slice(&c.dir.to_array());
+    let s = sigma_max(&top(
+        &(&j * h.clone().cholesky().unwrap().solve(&jf.transpose()))
+    ));
+    w.check(
+        "chain_measures s",
+        (o.small[0] as f64 - s).abs(),
+        16.0 * n * U * kh * s,
+    );
+    let kj = 1.0 / condition_ratio(&j);
+    if kj > 1e3 {
+        return; // ψ is ill-conditioned in f32 there; the sweep's validation bounds it per cell
+    }
+    // the errors of the solves with H and with the Gram matrix (condition κ(J)²) add
+    let tol = 16.0 * n * U * (kh + kj * kj);
+    for (k, inv) in [Inverse::Pinv, Inverse::Dyn].iter().enumerate() {
+        let map = top(&static_map(&generalized(inv, &j, h).unwrap(), &jf));
+        let psi = sigma_max(&map);
+        let psi_f = (&map * &dir).norm();
+        w.check(
+            "chain_measures ψ",
+            (o.measures[k] as f64 - psi).abs(),
+            tol * psi,
+        );
+        w.check(
+            "chain_measures ψ_F",
+            (o.measures[2 + k] as f64 - psi_f).abs(),
+            tol * psi,
+        );
+    }
+    w.check("chain_measures not singular", o.small[3] as f64, 0.5);
+}
+
+fn run_chain(label: &str, chain: &Chain, task: Task, seed: u64, count: usize) {
+    let chain = rounded(chain);
+    let limits = urdf_limits(&chain);
+    let kernel = ChainStageKernel::new(gpu(), &chain, task.m(), &limits)
+        .expect("compiling the chain stages");
+    let arm = Arm {
+        chain: chain.clone(),
+        task,
+    };
+    let cs = cases(&chain, seed, count);
+    let out = kernel
+        .run(&cs.iter().map(input).collect::<Vec<_>>())
+        .expect("running the chain stages");
+    let mut w = Worst::default();
+    for (c, o) in cs.iter().zip(&out) {
+        check_kinematics(&mut w, &arm, c, o);
+        let (h, kh) = check_inertia(&mut w, &arm, c, o);
+        check_measures(&mut w, &arm, c, o, &h, kh);
+    }
+    w.assert(label);
+}
+
+fn panda_position_stages() {
+    run_chain("panda, position", &panda(), Task::Position, 1, 200);
+}
+
+fn panda_pose_stages() {
+    run_chain("panda, pose", &panda(), Task::Pose, 2, 200);
+}
+
+fn random_chain_stages() {
+    let mut r = rng(3);
+    for n in 3..=9 {
+        for rep in 0..3 {
+            let chain = random_chain(&mut r, n);
+            let task = if n >= 6 && rep == 2 {
+                Task::Pose
+            } else {
+                Task::Position
+            };
+            run_chain(
+                &format!("random n = {n} #{rep} ({})", task.name()),
+                &chain,
+                task,
+                10 * n as u64 + rep,
+                40,
+            );
+        }
+    }
+}
+
+common::test_main!(cpu: [], gpu: [panda_position_stages, panda_pose_stages, random_chain_stages]);
