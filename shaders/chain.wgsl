@@ -20,7 +20,8 @@
 //
 // Functions: chain_frames (forward kinematics), chain_point, chain_tip, chain_tip_rotation (points and the tip
 // frame), chain_columns (Jacobian columns of a body point), chain_inertia (H by CRBA, and its Cholesky factor),
-// chain_h (an entry of H), chain_solve (H⁻¹ b), sigma_max3 (σ_max of a 3×3 matrix), chain_measures (ψ⁺, ψ̄, ψ_F⁺,
+// chain_h (an entry of H), chain_solve (H⁻¹ b), small_chol, small_solve and small_solve3 (M×M Cholesky and
+// solves), task_entry (the task Jacobian), sigma_max3 (σ_max of a 3×3 matrix), chain_measures (ψ⁺, ψ̄, ψ_F⁺,
 // ψ̄_F and s of a force point).
 //
 // As in arm.wgsl, loops run over the full 0..N with masks instead of run-time bounds, and no private array is
@@ -326,6 +327,27 @@ fn small_solve3(c: SmallChol, b: array<f32, M * 3>) -> array<f32, M * 3> {
             }
             x[i * 3u + col] = s * c.inv_d[i];
         }
+    }
+    return x;
+}
+
+// A⁻¹ b for a vector b of M entries, from small_chol's factor.
+fn small_solve(c: SmallChol, b: array<f32, M>) -> array<f32, M> {
+    var x = b;
+    for (var i = 0u; i < M; i++) {
+        var s = x[i];
+        for (var k = 0u; k < i; k++) {
+            s -= c.l[i * M + k] * x[k];
+        }
+        x[i] = s * c.inv_d[i];
+    }
+    for (var ii = 0u; ii < M; ii++) {
+        let i = M - 1u - ii;
+        var s = x[i];
+        for (var k = i + 1u; k < M; k++) {
+            s -= c.l[k * M + i] * x[k];
+        }
+        x[i] = s * c.inv_d[i];
     }
     return x;
 }

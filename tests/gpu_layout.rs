@@ -301,6 +301,56 @@ fn chain_stage_mirrors_match_naga_layout() {
     }
 }
 
+#[test]
+fn manifold_mirrors_match_naga_layout() {
+    use forcesweep::gpu::manifold::{
+        specialise, GpuManifoldJoint, GpuManifoldParams, GpuManifoldPoint,
+    };
+    macro_rules! members {
+        ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
+    }
+    let module = naga::front::wgsl::parse_str(&specialise(7, 3)).expect("manifold.wgsl parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    check(
+        &module,
+        &layouter,
+        "ManifoldParams",
+        size_of::<GpuManifoldParams>(),
+        align_of::<GpuManifoldParams>(),
+        members!(GpuManifoldParams: start, count, seeds, points, iterations, _pad0, _pad1, _pad2, newton, goal,
+            goal_rot, dir),
+    );
+    check(
+        &module,
+        &layouter,
+        "ManifoldJoint",
+        size_of::<GpuManifoldJoint>(),
+        align_of::<GpuManifoldJoint>(),
+        members!(GpuManifoldJoint: free, count, offset, column),
+    );
+    check(
+        &module,
+        &layouter,
+        "ManifoldPoint",
+        size_of::<GpuManifoldPoint>(),
+        align_of::<GpuManifoldPoint>(),
+        members!(GpuManifoldPoint: offset, body),
+    );
+    for n in 1..=MAX_LINKS {
+        for m in [3, 6] {
+            let module = naga::front::wgsl::parse_str(&specialise(n, m))
+                .unwrap_or_else(|e| panic!("manifold n = {n}, m = {m}: {e}"));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("manifold n = {n}, m = {m}: {e:?}"));
+        }
+    }
+}
+
 /// The value of the module-scope constant `name`, as naga evaluates it.
 fn wgsl_u32(module: &naga::Module, name: &str) -> Option<u32> {
     let (_, c) = module

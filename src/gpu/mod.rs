@@ -41,6 +41,7 @@ pub fn kernel_source(kernel: &str, n: usize, consts: &[WgslConst]) -> String {
 pub mod chain;
 pub mod chain_stages;
 pub mod heatmap;
+pub mod manifold;
 pub mod reduce;
 pub mod rollout;
 pub mod stages;

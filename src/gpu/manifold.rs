@@ -1,0 +1,346 @@
+//! Host side of `shaders/manifold.wgsl`: the sweep of a spatial arm's self-motion manifold on the GPU, one
+//! invocation per sample (cell, seed), implementing [`ManifoldEngine`] beside the f64 twin. The coverage and
+//! Newton's method are documented once, in [`crate::spec::manifold`].
+//!
+//! Keep the `Gpu*` structs in sync with `ManifoldParams`, `ManifoldJoint` and `ManifoldPoint` in
+//! shaders/manifold.wgsl (tests/gpu_layout.rs).
+
+use anyhow::{bail, Context};
+use bytemuck::{Pod, Zeroable};
+use wgpu::util::DeviceExt;
+
+use super::chain::{chain_kernel_source, pack};
+use super::{Gpu, MAX_LINKS};
+use crate::spec::manifold::{
+    ManifoldChunk, ManifoldEngine, ManifoldSpec, STATUS_NOT_CONVERGED, STATUS_OUTSIDE_LIMITS,
+    STATUS_SINGULAR, STATUS_VALID,
+};
+use crate::spec::MEASURES;
+
+pub const SHADER: &str = include_str!("../../shaders/manifold.wgsl");
+
+/// Samples per dispatch.
+pub const CHUNK: usize = 1 << 16;
+
+/// Keep in sync with `struct ManifoldParams` in shaders/manifold.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct GpuManifoldParams {
+    pub start: u32,
+    pub count: u32,
+    pub seeds: u32,
+    pub points: u32,
+    pub iterations: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
+    /// λ², tol_pos, tol_rot, 0.
+    pub newton: [f32; 4],
+    pub goal: [f32; 4],
+    /// R_d's rows (pose task).
+    pub goal_rot: [[f32; 4]; 3],
+    pub dir: [f32; 4],
+}
+
+/// Keep in sync with `struct ManifoldJoint` in shaders/manifold.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct GpuManifoldJoint {
+    pub free: u32,
+    pub count: u32,
+    pub offset: u32,
+    pub column: u32,
+}
+
+/// Keep in sync with `struct ManifoldPoint` in shaders/manifold.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct GpuManifoldPoint {
+    pub offset: [f32; 3],
+    pub body: u32,
+}
+
+/// The constants the kernel shares with the host.
+pub fn wgsl_constants() -> Vec<super::WgslConst> {
+    vec![
+        ("STATUS_VALID", STATUS_VALID as u32),
+        ("STATUS_NOT_CONVERGED", STATUS_NOT_CONVERGED as u32),
+        ("STATUS_OUTSIDE_LIMITS", STATUS_OUTSIDE_LIMITS as u32),
+        ("STATUS_SINGULAR", STATUS_SINGULAR as u32),
+    ]
+}
+
+/// The specialised shader text for an n-joint chain with an m-dimensional task.
+pub fn specialise(n: usize, m: usize) -> String {
+    chain_kernel_source(SHADER, n, m, &wgsl_constants())
+}
+
+/// Per joint, its role in the coverage; and the free axes' values, concatenated.
+fn joints(spec: &ManifoldSpec) -> (Vec<GpuManifoldJoint>, Vec<f32>) {
+    let mut axes = Vec::new();
+    let js = (0..spec.arm.n())
+        .map(|k| {
+            if let Some(a) = spec.free.iter().position(|&f| f == k) {
+                let axis = &spec.axes[a];
+                let offset = axes.len() as u32;
+                axes.extend((0..axis.count).map(|i| axis.value(i) as f32));
+                GpuManifoldJoint {
+                    free: 1,
+                    count: axis.count as u32,
+                    offset,
+                    column: 0,
+                }
+            } else {
+                let column = spec.solved.iter().position(|&s| s == k).unwrap_or(0) as u32;
+                GpuManifoldJoint {
+                    free: 0,
+                    count: spec.solved.len() as u32,
+                    offset: 0,
+                    column,
+                }
+            }
+        })
+        .collect();
+    // a storage binding may not be empty
+    if axes.is_empty() {
+        axes.push(0.0);
+    }
+    (js, axes)
+}
+
+/// The buffers that stay for the whole sweep.
+struct Fixed {
+    chain: wgpu::Buffer,
+    joints: wgpu::Buffer,
+    axes: wgpu::Buffer,
+    seeds: wgpu::Buffer,
+    points: wgpu::Buffer,
+}
+
+fn fixed_buffers(gpu: &Gpu, spec: &ManifoldSpec) -> Fixed {
+    let init = |label, contents: &[u8]| {
+        gpu.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: wgpu::BufferUsages::STORAGE,
+            })
+    };
+    let (js, axes) = joints(spec);
+    let mut seeds: Vec<f32> = spec.seeds.iter().flatten().map(|&v| v as f32).collect();
+    if seeds.is_empty() {
+        seeds.push(0.0);
+    }
+    let points: Vec<GpuManifoldPoint> = spec
+        .points
+        .iter()
+        .map(|p| GpuManifoldPoint {
+            offset: p.offset.map(|v| v as f32),
+            body: p.body as u32,
+        })
+        .collect();
+    Fixed {
+        chain: init(
+            "manifold chain",
+            bytemuck::cast_slice(&pack(&spec.arm.chain, &spec.limits)),
+        ),
+        joints: init("manifold joints", bytemuck::cast_slice(&js)),
+        axes: init("manifold axes", bytemuck::cast_slice(&axes)),
+        seeds: init("manifold seeds", bytemuck::cast_slice(&seeds)),
+        points: init("manifold points", bytemuck::cast_slice(&points)),
+    }
+}
+
+/// The compiled kernel for one manifold sweep.
+pub struct ManifoldKernel<'g> {
+    gpu: &'g Gpu,
+    pipeline: wgpu::ComputePipeline,
+    fixed: Fixed,
+    params: GpuManifoldParams,
+    n: usize,
+    points: usize,
+}
+
+fn params_of(spec: &ManifoldSpec) -> GpuManifoldParams {
+    let nw = &spec.newton;
+    let rot = spec
+        .target_rot
+        .unwrap_or([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+    let t = spec.target;
+    let d = spec.force_dir;
+    GpuManifoldParams {
+        start: 0,
+        count: 0,
+        seeds: spec.seeds.len() as u32,
+        points: spec.points.len() as u32,
+        iterations: nw.iterations,
+        _pad0: 0,
+        _pad1: 0,
+        _pad2: 0,
+        newton: [
+            (nw.damping * nw.damping) as f32,
+            nw.tol_pos as f32,
+            nw.tol_rot as f32,
+            0.0,
+        ],
+        goal: [t[0] as f32, t[1] as f32, t[2] as f32, 0.0],
+        goal_rot: rot.map(|r| [r[0] as f32, r[1] as f32, r[2] as f32, 0.0]),
+        dir: [d[0] as f32, d[1] as f32, d[2] as f32, 0.0],
+    }
+}
+
+impl<'g> ManifoldKernel<'g> {
+    pub fn new(gpu: &'g Gpu, spec: &ManifoldSpec) -> anyhow::Result<Self> {
+        let (n, m) = (spec.arm.n(), spec.m());
+        if !(1..=MAX_LINKS).contains(&n) || !(m == 3 || m == 6) {
+            bail!("the manifold kernel takes 1 to {MAX_LINKS} joints and m = 3 or 6, not n = {n}, m = {m}");
+        }
+        if spec.samples() > u32::MAX as u64 || spec.seeds.is_empty() || spec.points.is_empty() {
+            bail!(
+                "the manifold kernel takes 1 to 2³² − 1 samples, at least one seed and one force point \
+                 ({} samples, {} seeds, {} points)",
+                spec.samples(),
+                spec.seeds.len(),
+                spec.points.len()
+            );
+        }
+        if let Some(p) = spec.points.iter().find(|p| p.body >= n) {
+            bail!("force point body {} on a {n}-joint chain", p.body);
+        }
+        // SAFETY: loops run to the compile-time N ≤ MAX_LINKS or M ≤ 6 (the per-joint and per-row arrays'
+        // lengths); the chain buffer holds CHAIN_HEADER + CHAIN_STRIDE·N words (`pack`); JOINTS holds N entries,
+        // a free joint's offset + count stays within AXES (built together in `joints`), a solved joint's
+        // seed · count + column within SEEDS (seeds × solved values); point bodies are < N (checked above) and
+        // p < points = POINTS' length; every sample index written is below `count` ≤ CHUNK, the output buffers'
+        // capacity (checked in `run`).
+        let pipeline = unsafe { gpu.trusted_compute_pipeline("manifold", specialise(n, m))? };
+        Ok(ManifoldKernel {
+            gpu,
+            pipeline,
+            fixed: fixed_buffers(gpu, spec),
+            params: params_of(spec),
+            n,
+            points: spec.points.len(),
+        })
+    }
+}
+
+/// A storage buffer of `bytes` for results and its readback twin.
+fn output(gpu: &Gpu, label: &str, bytes: u64) -> (wgpu::Buffer, wgpu::Buffer) {
+    let dev = &gpu.device;
+    let out = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: bytes,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let back = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: bytes,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    (out, back)
+}
+
+/// Reads a mapped readback buffer as `T`s.
+fn read<T: Pod>(
+    gpu: &Gpu,
+    buf: &wgpu::Buffer,
+    idx: wgpu::SubmissionIndex,
+    what: &str,
+) -> anyhow::Result<Vec<T>> {
+    let slice = buf.slice(..);
+    gpu.map_read(&slice, idx, what)?;
+    let v = {
+        let view = slice
+            .get_mapped_range()
+            .with_context(|| format!("reading the {what}"))?;
+        bytemuck::cast_slice::<u8, T>(&view).to_vec()
+    };
+    buf.unmap();
+    Ok(v)
+}
+
+impl ManifoldEngine for ManifoldKernel<'_> {
+    fn max_chunk(&self) -> usize {
+        CHUNK
+    }
+
+    fn run(
+        &mut self,
+        spec: &ManifoldSpec,
+        start: u64,
+        count: usize,
+    ) -> anyhow::Result<ManifoldChunk> {
+        if count == 0 || count > CHUNK || start + count as u64 > spec.samples() {
+            bail!(
+                "samples {start} + {count} of {}: at most {CHUNK} per call, within the sweep",
+                spec.samples()
+            );
+        }
+        let gpu = self.gpu;
+        let mut params = self.params;
+        params.start = start as u32;
+        params.count = count as u32;
+        let params_buf = gpu
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("manifold params"),
+                contents: bytemuck::bytes_of(&params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        let sizes = [
+            (count * 4) as u64,
+            (count * self.n * 4) as u64,
+            (count * self.points * MEASURES.len() * 4) as u64,
+        ];
+        let (status, status_back) = output(gpu, "manifold status", sizes[0]);
+        let (q, q_back) = output(gpu, "manifold q", sizes[1]);
+        let (values, values_back) = output(gpu, "manifold values", sizes[2]);
+        let f = &self.fixed;
+        let layout = self.pipeline.get_bind_group_layout(0);
+        let bind = gpu.bind_buffers(
+            "manifold",
+            &layout,
+            &[
+                &params_buf,
+                &f.chain,
+                &f.joints,
+                &f.axes,
+                &f.seeds,
+                &f.points,
+                &status,
+                &q,
+                &values,
+            ],
+        )?;
+        let mut enc = gpu.dispatch("manifold", &self.pipeline, &bind, count as u32);
+        for ((src, dst), size) in [
+            (&status, &status_back),
+            (&q, &q_back),
+            (&values, &values_back),
+        ]
+        .into_iter()
+        .zip(sizes)
+        {
+            enc.copy_buffer_to_buffer(src, 0, dst, 0, size);
+        }
+        let idx = gpu.queue.submit([enc.finish()]);
+        let st: Vec<u32> = read(gpu, &status_back, idx.clone(), "manifold status")?;
+        let q: Vec<f32> = read(gpu, &q_back, idx.clone(), "manifold configurations")?;
+        let mut values: Vec<f32> = read(gpu, &values_back, idx, "manifold measures")?;
+        let per = self.points * MEASURES.len();
+        for (i, &s) in st.iter().enumerate() {
+            if s != STATUS_VALID as u32 {
+                values[i * per..(i + 1) * per].fill(f32::NAN);
+            }
+        }
+        Ok(ManifoldChunk {
+            start,
+            status: st.into_iter().map(|s| s as u8).collect(),
+            q,
+            values,
+        })
+    }
+}
