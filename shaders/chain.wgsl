@@ -211,8 +211,8 @@ fn chain_h(i: u32, j: u32) -> f32 {
     return select(hm[min(i, j) * N + max(i, j)], h_diag[i], i == j);
 }
 
-// H⁻¹ b from the Cholesky factor of chain_inertia: forward, then back substitution (nalgebra's Cholesky::solve).
-fn chain_solve(b: array<f32, N>) -> array<f32, N> {
+// L⁻¹ b from the Cholesky factor H = L Lᵀ of chain_inertia (forward substitution).
+fn chain_forward(b: array<f32, N>) -> array<f32, N> {
     var x: array<f32, N>;
     for (var i = 0u; i < N; i++) {
         var a = b[i];
@@ -221,6 +221,12 @@ fn chain_solve(b: array<f32, N>) -> array<f32, N> {
         }
         x[i] = a * h_inv_d[i];
     }
+    return x;
+}
+
+// H⁻¹ b from the Cholesky factor of chain_inertia: forward, then back substitution (nalgebra's Cholesky::solve).
+fn chain_solve(b: array<f32, N>) -> array<f32, N> {
+    var x = chain_forward(b);
     for (var kk = 0u; kk < N; kk++) {
         let i = N - 1u - kk;
         var a = x[i];
@@ -246,27 +252,42 @@ fn jacobi_rotation(app: f32, aqq: f32, apq: f32) -> vec2<f32> {
     return vec2<f32>(c, tt * c);
 }
 
+// A symmetric 3×3 matrix by its six entries.
+struct Sym3 {
+    d: vec3<f32>, // a00, a11, a22
+    o: vec3<f32>, // a01, a02, a12
+}
+
+// One Jacobi rotation zeroing the (p, q) entry of a symmetric 3×3 matrix, r the third index, with the entries
+// passed as app, aqq, apq, arp, arq: returns the new (app, aqq), (arp, arq) (apq becomes 0; Golub & Van Loan,
+// Algorithm 8.5.2, applied to the entries it changes).
+struct Rot3 {
+    pq: vec2<f32>,
+    r: vec2<f32>,
+}
+
+fn jacobi_step(app: f32, aqq: f32, apq: f32, arp: f32, arq: f32) -> Rot3 {
+    let cs = jacobi_rotation(app, aqq, apq);
+    let t = select(cs.y / cs.x, 0.0, cs.y == 0.0);
+    return Rot3(vec2<f32>(app - t * apq, aqq + t * apq), vec2<f32>(cs.x * arp - cs.y * arq, cs.y * arp + cs.x * arq));
+}
+
 // The largest eigenvalue of a symmetric 3×3 matrix by cyclic Jacobi (the f64 twin is nalgebra's SVD, through
-// crate::cpu::measures::sigma_max): each rotation G applied as A ← Gᵀ A G.
+// crate::cpu::measures::sigma_max), each rotation applied to the five entries it changes.
 fn eig_max3(m: mat3x3<f32>) -> f32 {
-    var a = m;
+    var a = Sym3(vec3<f32>(m[0][0], m[1][1], m[2][2]), vec3<f32>(m[1][0], m[2][0], m[2][1]));
     for (var sweep = 0u; sweep < JACOBI_SWEEPS; sweep++) {
-        for (var pair = 0u; pair < 3u; pair++) {
-            let p = select(0u, 1u, pair == 2u);
-            let q = select(1u, 2u, pair >= 1u);
-            let cs = jacobi_rotation(a[p][p], a[q][q], a[p][q]);
-            var g = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
-            g[p][p] = cs.x;
-            g[q][q] = cs.x;
-            g[q][p] = cs.y;
-            g[p][q] = -cs.y;
-            a = transpose(g) * a * g;
-            // the rotation zeroes the pair in exact arithmetic: drop what rounding left
-            a[p][q] = 0.0;
-            a[q][p] = 0.0;
-        }
+        // (p, q) = (0, 1), r = 2
+        var st = jacobi_step(a.d.x, a.d.y, a.o.x, a.o.y, a.o.z);
+        a = Sym3(vec3<f32>(st.pq.x, st.pq.y, a.d.z), vec3<f32>(0.0, st.r.x, st.r.y));
+        // (p, q) = (0, 2), r = 1
+        st = jacobi_step(a.d.x, a.d.z, a.o.y, a.o.x, a.o.z);
+        a = Sym3(vec3<f32>(st.pq.x, a.d.y, st.pq.y), vec3<f32>(st.r.x, 0.0, st.r.y));
+        // (p, q) = (1, 2), r = 0
+        st = jacobi_step(a.d.y, a.d.z, a.o.z, a.o.x, a.o.y);
+        a = Sym3(vec3<f32>(a.d.x, st.pq.x, st.pq.y), vec3<f32>(st.r.x, st.r.y, 0.0));
     }
-    return max(a[0][0], max(a[1][1], a[2][2]));
+    return max(a.d.x, max(a.d.y, a.d.z));
 }
 
 // σ_max of a 3×3 matrix: √λ_max(AᵀA) (crate::cpu::measures::sigma_max on the f64 path).
@@ -290,17 +311,17 @@ fn small_chol(a: array<f32, M * M>) -> SmallChol {
     }
     c.ok = true;
     for (var j = 0u; j < M; j++) {
-        for (var i = j; i < M; i++) {
+        for (var i = 0u; i < M; i++) {
             var acc = a[i * M + j];
-            for (var k = 0u; k < j; k++) {
-                acc -= c.l[i * M + k] * c.l[j * M + k];
+            for (var k = 0u; k < M; k++) {
+                acc -= select(0.0, c.l[i * M + k] * c.l[j * M + k], k < j);
             }
             if (i == j) {
                 c.ok = c.ok && acc > 1e-12 * scale;
                 let d = sqrt(max(acc, 1e-30));
                 c.l[j * M + j] = d;
                 c.inv_d[j] = 1.0 / d;
-            } else {
+            } else if (i > j) {
                 c.l[i * M + j] = acc * c.inv_d[j];
             }
         }
@@ -314,16 +335,16 @@ fn small_solve3(c: SmallChol, b: array<f32, M * 3>) -> array<f32, M * 3> {
     for (var col = 0u; col < 3u; col++) {
         for (var i = 0u; i < M; i++) {
             var s = x[i * 3u + col];
-            for (var k = 0u; k < i; k++) {
-                s -= c.l[i * M + k] * x[k * 3u + col];
+            for (var k = 0u; k < M; k++) {
+                s -= select(0.0, c.l[i * M + k], k < i) * x[k * 3u + col];
             }
             x[i * 3u + col] = s * c.inv_d[i];
         }
         for (var ii = 0u; ii < M; ii++) {
             let i = M - 1u - ii;
             var s = x[i * 3u + col];
-            for (var k = i + 1u; k < M; k++) {
-                s -= c.l[k * M + i] * x[k * 3u + col];
+            for (var k = 0u; k < M; k++) {
+                s -= select(0.0, c.l[k * M + i], k > i) * x[k * 3u + col];
             }
             x[i * 3u + col] = s * c.inv_d[i];
         }
@@ -336,16 +357,16 @@ fn small_solve(c: SmallChol, b: array<f32, M>) -> array<f32, M> {
     var x = b;
     for (var i = 0u; i < M; i++) {
         var s = x[i];
-        for (var k = 0u; k < i; k++) {
-            s -= c.l[i * M + k] * x[k];
+        for (var k = 0u; k < M; k++) {
+            s -= select(0.0, c.l[i * M + k], k < i) * x[k];
         }
         x[i] = s * c.inv_d[i];
     }
     for (var ii = 0u; ii < M; ii++) {
         let i = M - 1u - ii;
         var s = x[i];
-        for (var k = i + 1u; k < M; k++) {
-            s -= c.l[k * M + i] * x[k];
+        for (var k = 0u; k < M; k++) {
+            s -= select(0.0, c.l[k * M + i], k > i) * x[k];
         }
         x[i] = s * c.inv_d[i];
     }
@@ -379,36 +400,38 @@ struct ChainMeasures {
 }
 
 // The five measures of a force point with Jacobian columns jf (crate::cpu::measures::sweep_measures_arm, and for
-// the pose task the translational blocks of crate::cpu::measures::evaluate_arm): with Y = H⁻¹ J_Fᵀ, X = H⁻¹ Jᵀ,
-// G = J Jᵀ and Λ⁻¹ = J X, J⁺ᵀ J_Fᵀ = G⁻¹ J J_Fᵀ (eqs. 10, 18), J̄ᵀ J_Fᵀ = Λ J Y (eq. 26) and s = σ_max(J Y)
-// (eq. 31); ψ_F = ‖(J#ᵀ J_Fᵀ) F̃₀‖ (eq. 16) for the unit direction `dir`. Each on its translational block. Needs
-// chain_frames and chain_inertia.
+// the pose task the translational blocks of crate::cpu::measures::evaluate_arm): with H = L Lᵀ, T = L⁻¹ Jᵀ and
+// F = L⁻¹ J_Fᵀ (forward substitutions only), G = J Jᵀ and Λ⁻¹ = J H⁻¹ Jᵀ = Tᵀ T, J⁺ᵀ J_Fᵀ = G⁻¹ J J_Fᵀ (eqs. 10,
+// 18), J̄ᵀ J_Fᵀ = Λ J H⁻¹ J_Fᵀ = Λ Tᵀ F (eq. 26) and s = σ_max(Tᵀ F) (eq. 31); ψ_F = ‖(J#ᵀ J_Fᵀ) F̃₀‖ (eq. 16) for
+// the unit direction `dir`. Each on its translational block. Needs chain_frames and chain_inertia.
 fn chain_measures(jt: Cols, jf: Cols, dir: vec3<f32>) -> ChainMeasures {
-    var y: array<array<f32, N>, 3>;
+    var f: array<array<f32, N>, 3>;
     for (var r = 0u; r < 3u; r++) {
         var row: array<f32, N>;
         for (var k = 0u; k < N; k++) {
             row[k] = jf.lin[k][r];
         }
-        y[r] = chain_solve(row);
+        f[r] = chain_forward(row);
+    }
+    var t: array<array<f32, N>, M>;
+    for (var i = 0u; i < M; i++) {
+        var row: array<f32, N>;
+        for (var k = 0u; k < N; k++) {
+            row[k] = task_entry(jt, i, k);
+        }
+        t[i] = chain_forward(row);
     }
     var g: array<f32, M * M>;
     var lam_inv: array<f32, M * M>;
     var jjf: array<f32, M * 3>;
     var jy: array<f32, M * 3>;
     for (var i = 0u; i < M; i++) {
-        var row: array<f32, N>;
-        for (var k = 0u; k < N; k++) {
-            row[k] = task_entry(jt, i, k);
-        }
-        let x = chain_solve(row);
         for (var c = 0u; c < M; c++) {
             var sg = 0.0;
             var sl = 0.0;
             for (var k = 0u; k < N; k++) {
-                let e = task_entry(jt, c, k);
-                sg += row[k] * e;
-                sl += x[k] * e;
+                sg += task_entry(jt, i, k) * task_entry(jt, c, k);
+                sl += t[i][k] * t[c][k];
             }
             g[i * M + c] = sg;
             lam_inv[i * M + c] = sl;
@@ -417,8 +440,8 @@ fn chain_measures(jt: Cols, jf: Cols, dir: vec3<f32>) -> ChainMeasures {
             var sf = 0.0;
             var sy = 0.0;
             for (var k = 0u; k < N; k++) {
-                sf += row[k] * jf.lin[k][c];
-                sy += row[k] * y[c][k];
+                sf += task_entry(jt, i, k) * jf.lin[k][c];
+                sy += t[i][k] * f[c][k];
             }
             jjf[i * 3u + c] = sf;
             jy[i * 3u + c] = sy;

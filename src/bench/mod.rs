@@ -5,6 +5,7 @@
 
 pub mod rollouts;
 pub mod simulate;
+pub mod spatial;
 pub mod sweep;
 
 use std::time::Instant;

@@ -84,10 +84,49 @@ pub struct BenchSweep {
     /// Timed repetitions of each path; the figure is their median (this machine's speed varies run to run).
     #[arg(long, default_value_t = 5)]
     pub repeat: usize,
+    /// Time the spatial kernel on this URDF arm instead (`panda` or a URDF file): the measures at a grid of
+    /// configurations over the joint limits, and a manifold sweep.
+    #[arg(long)]
+    pub arm: Option<String>,
+    /// The URDF arm's tip link (default: the preset's, or the URDF's last link).
+    #[arg(long, requires = "arm")]
+    pub tip: Option<String>,
+    /// Configurations of the f64 path of the spatial benchmark.
+    #[arg(long, default_value_t = 1 << 14, requires = "arm")]
+    pub cpu_configs: usize,
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
     pub gpu_opts: GpuOptions,
+}
+
+impl BenchSweep {
+    /// `bench sweep --arm`: the spatial benchmark.
+    fn run_spatial(&self, arm: &str) -> anyhow::Result<()> {
+        check_sizes(
+            &[],
+            &[("repeat", self.repeat), ("cpu-configs", self.cpu_configs)],
+            None,
+        )?;
+        let chain = crate::model::urdf::UrdfArm::from_spec(arm, self.tip.as_deref())?.chain;
+        if chain.n() < 4 || chain.n() > crate::gpu::MAX_LINKS {
+            return Err(crate::util::InputError::new(
+                "arm",
+                arm,
+                format!(
+                    "the spatial benchmark takes chains of 4 to {} joints, this one has {}",
+                    crate::gpu::MAX_LINKS,
+                    chain.n()
+                ),
+            )
+            .into());
+        }
+        let manifold = crate::bench::spatial::manifold_spec(&chain);
+        let g = gpu(&self.gpu_opts)?;
+        let cpu = (!self.no_cpu).then_some(self.cpu_configs);
+        let f = crate::bench::spatial::run(arm, &chain, &manifold, g.as_ref(), (self.repeat, cpu))?;
+        print(self.json, &f, f.text())
+    }
 }
 
 /// Prints a figure as JSON or as its text form.
@@ -115,6 +154,10 @@ fn gpu(opts: &GpuOptions) -> anyhow::Result<Option<Gpu>> {
 impl Bench {
     pub fn run(self) -> anyhow::Result<()> {
         match self.what {
+            What::Sweep(b) if b.arm.is_some() => {
+                let arm = b.arm.clone().unwrap_or_default();
+                b.run_spatial(&arm)
+            }
             What::Sweep(b) => {
                 check_sizes(
                     &[("grid", b.grid), ("cpu-grid", b.cpu_grid)],

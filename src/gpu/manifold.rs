@@ -273,6 +273,26 @@ impl ManifoldEngine for ManifoldKernel<'_> {
         start: u64,
         count: usize,
     ) -> anyhow::Result<ManifoldChunk> {
+        let mut chunk = self.run_unmasked(spec, start, count)?;
+        let per = self.points * MEASURES.len();
+        for (i, &s) in chunk.status.iter().enumerate() {
+            if s != STATUS_VALID {
+                chunk.values[i * per..(i + 1) * per].fill(f32::NAN);
+            }
+        }
+        Ok(chunk)
+    }
+}
+
+impl ManifoldKernel<'_> {
+    /// [`ManifoldEngine::run`] with every sample's measures as the kernel computed them, whatever its status
+    /// (the benchmark times the measures at configurations that need not hold a target).
+    pub fn run_unmasked(
+        &mut self,
+        spec: &ManifoldSpec,
+        start: u64,
+        count: usize,
+    ) -> anyhow::Result<ManifoldChunk> {
         if count == 0 || count > CHUNK || start + count as u64 > spec.samples() {
             bail!(
                 "samples {start} + {count} of {}: at most {CHUNK} per call, within the sweep",
@@ -328,19 +348,11 @@ impl ManifoldEngine for ManifoldKernel<'_> {
         }
         let idx = gpu.queue.submit([enc.finish()]);
         let st: Vec<u32> = read(gpu, &status_back, idx.clone(), "manifold status")?;
-        let q: Vec<f32> = read(gpu, &q_back, idx.clone(), "manifold configurations")?;
-        let mut values: Vec<f32> = read(gpu, &values_back, idx, "manifold measures")?;
-        let per = self.points * MEASURES.len();
-        for (i, &s) in st.iter().enumerate() {
-            if s != STATUS_VALID as u32 {
-                values[i * per..(i + 1) * per].fill(f32::NAN);
-            }
-        }
         Ok(ManifoldChunk {
             start,
             status: st.into_iter().map(|s| s as u8).collect(),
-            q,
-            values,
+            q: read(gpu, &q_back, idx.clone(), "manifold configurations")?,
+            values: read(gpu, &values_back, idx, "manifold measures")?,
         })
     }
 }

@@ -1,0 +1,286 @@
+//! `bench sweep --arm ARM`: configurations per second of the spatial kernel (shaders/manifold.wgsl on the spatial
+//! prelude) for the position task, one force point at the origin of the chain's fourth body (`panda_link4` on
+//! the Panda), all five measures and the summary reductions (min with argmin, max and mean of every measure,
+//! on the host); warm-up excluded; median of the repetitions. The configurations are a grid over every joint
+//! within its limits (8 values per joint for the first six, 2 for the seventh: 2¹⁹ on the Panda), taken with no
+//! Newton step, so that the work is the measures at given configurations — the work of the peers
+//! (`shared/peers/sweep_pinocchio_panda.py`, `peers/sweep_numpy_panda.py`). Beside it, the full manifold sweep
+//! (40 Newton steps per sample, then the measures) in samples per second, and the f64 twin of the measures
+//! (`crate::cpu::measures::sweep_measures_arm`, rayon) on a smaller set.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::{median, timed};
+use crate::cpu::arm::{Arm, Task};
+use crate::cpu::ik::Axis;
+use crate::cpu::measures::sweep_measures_arm;
+use crate::gpu::chain::urdf_limits;
+use crate::gpu::manifold::ManifoldKernel;
+use crate::gpu::Gpu;
+use crate::model::chain::{Chain, ChainPoint};
+use crate::spec::manifold::{ManifoldEngine, ManifoldSpec, Newton};
+use crate::spec::MEASURES;
+
+/// The spatial figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpatialFigures {
+    pub arm: String,
+    pub joints: usize,
+    /// Floating-point operations per configuration of the measures, counted in the WGSL (see the README).
+    pub flops_per_config: f64,
+    pub gpu: Option<SpatialGpuFigure>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<SpatialCpuFigure>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SpatialGpuFigure {
+    pub adapter: String,
+    pub configurations: u64,
+    pub configs_per_s: f64,
+    pub best_configs_per_s: f64,
+    pub elapsed_s: f64,
+    pub repeats: usize,
+    /// The manifold sweep with Newton's method: samples and samples per second (median).
+    pub manifold_samples: u64,
+    pub manifold_samples_per_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SpatialCpuFigure {
+    pub configurations: usize,
+    pub configs_per_s: f64,
+    pub threads: usize,
+}
+
+/// Counted in shaders/chain.wgsl and shaders/manifold.wgsl for n = 7, m = 3, one point (README, "Spatial
+/// benchmark"): kinematics 1.3·10³, Jacobian columns 0.3·10³, CRBA 2.2·10³, Cholesky and six solves 0.9·10³,
+/// the Gram products 0.5·10³, three σ_max by Jacobi 3.9·10³.
+pub const FLOPS_PER_CONFIG_PANDA: f64 = 9.1e3;
+
+/// The benchmark's configurations of `chain`: every joint free on a grid over its limits (8 values, 2 for the
+/// last), no Newton step, A_F at the origin of body 3 (of the last body on shorter chains).
+pub fn spec(chain: &Chain) -> ManifoldSpec {
+    let n = chain.n();
+    let limits: Vec<[f64; 2]> = urdf_limits(chain)
+        .into_iter()
+        .map(|l| {
+            if l[0].is_finite() && l[1].is_finite() {
+                l
+            } else {
+                [-3.1, 3.1]
+            }
+        })
+        .collect();
+    let axes = (0..n)
+        .map(|k| Axis {
+            lo: limits[k][0],
+            hi: limits[k][1],
+            count: if k + 1 == n { 2 } else { 8 },
+        })
+        .collect();
+    ManifoldSpec {
+        arm: Arm {
+            chain: chain.clone(),
+            task: Task::Position,
+        },
+        target: [0.4, 0.1, 0.5],
+        target_rot: None,
+        free: (0..n).collect(),
+        axes,
+        solved: Vec::new(),
+        seeds: vec![Vec::new()],
+        limits,
+        points: vec![ChainPoint {
+            body: 3.min(n - 1),
+            offset: [0.0; 3],
+        }],
+        force_dir: [0.0, 0.6, -0.8],
+        newton: Newton {
+            iterations: 0,
+            damping: 1e-3,
+            tol_pos: 1e-5,
+            tol_rot: 1e-4,
+        },
+    }
+}
+
+/// The manifold sweep of the benchmark: the Panda-sized chain holding (0.4, 0.1, 0.5) m, joints 3, 5, 6 and 7
+/// free on 8-value axes over their limits, joints 1, 2 and 4 solved from 8 seeds spread over their limits
+/// (a Kronecker sequence), 40 Newton steps.
+pub fn manifold_spec(chain: &Chain) -> ManifoldSpec {
+    let mut s = spec(chain);
+    let n = chain.n();
+    s.free = (0..n).filter(|k| ![0, 1, 3].contains(k)).collect();
+    s.solved = (0..n).filter(|k| [0, 1, 3].contains(k)).collect();
+    s.axes = s
+        .free
+        .iter()
+        .map(|&k| Axis {
+            lo: s.limits[k][0],
+            hi: s.limits[k][1],
+            count: 8,
+        })
+        .collect();
+    s.seeds = (0..8)
+        .map(|i| {
+            s.solved
+                .iter()
+                .enumerate()
+                .map(|(c, &k)| {
+                    let u = ((i as f64 + 0.5) * [0.7548776662, 0.5698402910, 0.4301597090][c % 3])
+                        .fract();
+                    s.limits[k][0] + (s.limits[k][1] - s.limits[k][0]) * u
+                })
+                .collect()
+        })
+        .collect();
+    s.newton.iterations = 40;
+    s
+}
+
+/// The reductions every sweep summary makes: min with its argmin, max and the sum of every measure.
+#[derive(Debug, Clone, Copy, Default)]
+struct Red {
+    min: f32,
+    argmin: u64,
+    max: f32,
+    sum: f64,
+}
+
+fn reduce(reds: &mut [Red], start: u64, values: &[f32]) {
+    let m = MEASURES.len();
+    for (i, v) in values.chunks_exact(m).enumerate() {
+        for (r, &x) in reds.iter_mut().zip(v) {
+            if x.is_finite() {
+                if x < r.min {
+                    r.min = x;
+                    r.argmin = start + i as u64;
+                }
+                r.max = r.max.max(x);
+                r.sum += x as f64;
+            }
+        }
+    }
+}
+
+/// One pass of the kernel over the whole spec, reduced; `unmasked` keeps every sample's measures.
+fn gpu_pass(k: &mut ManifoldKernel, spec: &ManifoldSpec, unmasked: bool) -> anyhow::Result<f64> {
+    let total = spec.samples();
+    let mut reds = [Red {
+        min: f32::INFINITY,
+        max: f32::NEG_INFINITY,
+        ..Red::default()
+    }; 5];
+    let mut start = 0;
+    while start < total {
+        let count = (total - start).min(k.max_chunk() as u64) as usize;
+        let c = if unmasked {
+            k.run_unmasked(spec, start, count)?
+        } else {
+            k.run(spec, start, count)?
+        };
+        reduce(&mut reds, start, &c.values);
+        start += count as u64;
+    }
+    Ok(reds.iter().map(|r| r.sum).sum())
+}
+
+/// The GPU figures: the measures at the grid's configurations, and the default Panda manifold sweep.
+fn gpu_figure(
+    gpu: &Gpu,
+    chain: &Chain,
+    repeat: usize,
+    manifold: &ManifoldSpec,
+) -> anyhow::Result<SpatialGpuFigure> {
+    let spec = spec(chain);
+    let mut k = ManifoldKernel::new(gpu, &spec)?;
+    gpu_pass(&mut k, &spec, true)?; // warm-up
+    let (times, _) = timed(repeat, || gpu_pass(&mut k, &spec, true))?;
+    let configs = spec.samples();
+    let mut km = ManifoldKernel::new(gpu, manifold)?;
+    gpu_pass(&mut km, manifold, false)?;
+    let (mtimes, _) = timed(repeat, || gpu_pass(&mut km, manifold, false))?;
+    Ok(SpatialGpuFigure {
+        adapter: gpu.describe(),
+        configurations: configs,
+        configs_per_s: configs as f64 / median(&times),
+        best_configs_per_s: configs as f64 / times[0],
+        elapsed_s: median(&times),
+        repeats: repeat,
+        manifold_samples: manifold.samples(),
+        manifold_samples_per_s: manifold.samples() as f64 / median(&mtimes),
+    })
+}
+
+/// The f64 twin of the measures on the first `count` configurations of the grid.
+fn cpu_figure(chain: &Chain, count: usize, repeat: usize) -> anyhow::Result<SpatialCpuFigure> {
+    let spec = spec(chain);
+    let count = count.min(spec.samples() as usize);
+    let dir = nalgebra::DVector::from_column_slice(&spec.force_dir);
+    let (times, _) = timed(repeat, || {
+        let total: f64 = (0..count as u64)
+            .into_par_iter()
+            .map(|i| sweep_measures_arm(&spec.arm, &spec.start(i), &spec.points, &dir)[0][4])
+            .sum();
+        Ok(total)
+    })?;
+    Ok(SpatialCpuFigure {
+        configurations: count,
+        configs_per_s: count as f64 / median(&times),
+        threads: rayon::current_num_threads(),
+    })
+}
+
+/// Runs the spatial benchmark of `arm` (its chain, and `manifold`: the sweep `forcesweep sweep` would run).
+pub fn run(
+    arm_name: &str,
+    chain: &Chain,
+    manifold: &ManifoldSpec,
+    gpu: Option<&Gpu>,
+    (repeat, cpu_configs): (usize, Option<usize>),
+) -> anyhow::Result<SpatialFigures> {
+    Ok(SpatialFigures {
+        arm: arm_name.to_string(),
+        joints: chain.n(),
+        flops_per_config: FLOPS_PER_CONFIG_PANDA,
+        gpu: gpu
+            .map(|g| gpu_figure(g, chain, repeat, manifold))
+            .transpose()?,
+        cpu: cpu_configs
+            .map(|c| cpu_figure(chain, c, repeat))
+            .transpose()?,
+    })
+}
+
+impl SpatialFigures {
+    /// The one-line text forms.
+    pub fn text(&self) -> String {
+        let mut t = String::new();
+        if let Some(g) = &self.gpu {
+            t += &format!(
+                "spatial sweep ({}, {} joints, position task, one force point, 5 measures + reductions) on {}: \
+                 {:.3} M configurations/s (best {:.3}; {} configurations, median of {}); manifold sweep with \
+                 Newton: {:.3} M samples/s\n",
+                self.arm,
+                self.joints,
+                g.adapter,
+                g.configs_per_s / 1e6,
+                g.best_configs_per_s / 1e6,
+                g.configurations,
+                g.repeats,
+                g.manifold_samples_per_s / 1e6
+            );
+        }
+        if let Some(c) = &self.cpu {
+            t += &format!(
+                "spatial measures on the f64 path ({} threads): {:.3} M configurations/s ({} configurations)\n",
+                c.threads,
+                c.configs_per_s / 1e6,
+                c.configurations
+            );
+        }
+        t
+    }
+}
