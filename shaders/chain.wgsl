@@ -27,12 +27,13 @@
 // As in arm.wgsl, loops run over the full 0..N with masks instead of run-time bounds, and no private array is
 // indexed by a run-time value, so that the driver can unroll the loops and keep the arrays in registers.
 
-// per-invocation scratch: each body's world rotation, origin and joint axis (chain_frames); H's strict upper
+// per-invocation scratch: each body's world rotation, origin, joint axis and kind (chain_frames); H's strict upper
 // triangle with its Cholesky factor L in the lower triangle and on the diagonal, H's diagonal apart, and 1/L_jj
 // (chain_inertia)
 var<private> fr_rot: array<mat3x3<f32>, N>;
 var<private> fr_pos: array<vec3<f32>, N>;
 var<private> fr_axis: array<vec3<f32>, N>;
+var<private> fr_prismatic: array<bool, N>;
 var<private> hm: array<f32, N * N>;
 var<private> h_diag: array<f32, N>;
 var<private> h_inv_d: array<f32, N>;
@@ -41,8 +42,9 @@ fn joint_word(k: u32, w: u32) -> vec4<f32> {
     return chain_word(CHAIN_HEADER + CHAIN_STRIDE * k + w);
 }
 
+// Whether joint k is prismatic, as chain_frames read it.
 fn prismatic(k: u32) -> bool {
-    return joint_word(k, 3u).w > 0.5;
+    return fr_prismatic[k];
 }
 
 // The rigid transform stored as three rows (R_i0, R_i1, R_i2, t_i) from word `w`: its rotation.
@@ -70,8 +72,10 @@ fn chain_frames(q: array<f32, N>) {
         let w0 = joint_word(k, 0u);
         let w1 = joint_word(k, 1u);
         let w2 = joint_word(k, 2u);
-        let a = joint_word(k, 3u).xyz;
-        let pr = prismatic(k);
+        let w3 = joint_word(k, 3u);
+        let a = w3.xyz;
+        let pr = w3.w > 0.5;
+        fr_prismatic[k] = pr;
         let rj = r * rows_rotation(w0, w1, w2);
         let wa = rj * a;
         o = o + r * vec3<f32>(w0.w, w1.w, w2.w) + select(0.0, q[k], pr) * wa;

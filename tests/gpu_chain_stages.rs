@@ -335,4 +335,37 @@ fn random_chain_stages() {
     }
 }
 
-common::test_main!(cpu: [], gpu: [panda_position_stages, panda_pose_stages, random_chain_stages]);
+/// The whole spatial validation (`forcesweep validate`'s spatial check): the measures of the Panda's two tasks
+/// and six random chains (one with the pose task) within the condition-aware tolerances, and the Panda's
+/// manifold sweep holding its target; and not vacuously.
+fn spatial_validation_passes() {
+    let rep = forcesweep::validate::spatial::run(gpu(), 7, 6, 1024)
+        .expect("running the spatial validation");
+    for q in &rep.quantities {
+        eprintln!(
+            "{}: relative {:.2e}, error/tolerance {:.3}, {} compared",
+            q.quantity, q.max_error, q.max_ratio, q.compared
+        );
+    }
+    assert!(
+        rep.cases.iter().filter(|c| c.contains("pose")).count() >= 2,
+        "{:?}",
+        rep.cases
+    );
+    assert!(
+        rep.compared > 3000,
+        "only {} configurations compared",
+        rep.compared
+    );
+    assert!(rep.manifold.in_manifold > 100, "{:?}", rep.manifold);
+    assert!(
+        rep.pass,
+        "{}",
+        forcesweep::validate::report::spatial_text(&rep)
+    );
+}
+
+common::test_main!(
+    cpu: [],
+    gpu: [panda_position_stages, panda_pose_stages, random_chain_stages, spatial_validation_passes]
+);

@@ -19,7 +19,7 @@ use crate::gpu::chain::urdf_limits;
 use crate::gpu::manifold::ManifoldKernel;
 use crate::gpu::Gpu;
 use crate::model::chain::{Chain, ChainPoint};
-use crate::spec::manifold::{ManifoldEngine, ManifoldSpec, Newton};
+use crate::spec::manifold::{joint_grid, kronecker_seeds, ManifoldEngine, ManifoldSpec};
 use crate::spec::MEASURES;
 
 /// The spatial figures.
@@ -73,45 +73,24 @@ pub fn spec(chain: &Chain) -> ManifoldSpec {
             }
         })
         .collect();
-    let axes = (0..n)
-        .map(|k| Axis {
-            lo: limits[k][0],
-            hi: limits[k][1],
-            count: if k + 1 == n { 2 } else { 8 },
-        })
-        .collect();
-    ManifoldSpec {
-        arm: Arm {
-            chain: chain.clone(),
-            task: Task::Position,
-        },
-        target: [0.4, 0.1, 0.5],
-        target_rot: None,
-        free: (0..n).collect(),
-        axes,
-        solved: Vec::new(),
-        seeds: vec![Vec::new()],
-        limits,
-        points: vec![ChainPoint {
-            body: 3.min(n - 1),
-            offset: [0.0; 3],
-        }],
-        force_dir: [0.0, 0.6, -0.8],
-        newton: Newton {
-            iterations: 0,
-            damping: 1e-3,
-            tol_pos: 1e-5,
-            tol_rot: 1e-4,
-        },
-    }
+    let counts: Vec<usize> = (0..n).map(|k| if k + 1 == n { 2 } else { 8 }).collect();
+    let arm = Arm {
+        chain: chain.clone(),
+        task: Task::Position,
+    };
+    let point = ChainPoint {
+        body: 3.min(n - 1),
+        offset: [0.0; 3],
+    };
+    joint_grid(arm, limits, &counts, point, [0.0, 0.6, -0.8])
 }
 
-/// The manifold sweep of the benchmark: the Panda-sized chain holding (0.4, 0.1, 0.5) m, joints 3, 5, 6 and 7
-/// free on 8-value axes over their limits, joints 1, 2 and 4 solved from 8 seeds spread over their limits
-/// (a Kronecker sequence), 40 Newton steps.
+/// The manifold sweep of the benchmark: the chain holding (0.4, 0.1, 0.5) m, joints 1, 2 and 4 solved from 8
+/// Kronecker seeds over their limits, the others free on 8-value axes over their limits, 40 Newton steps.
 pub fn manifold_spec(chain: &Chain) -> ManifoldSpec {
     let mut s = spec(chain);
     let n = chain.n();
+    s.target = [0.4, 0.1, 0.5];
     s.free = (0..n).filter(|k| ![0, 1, 3].contains(k)).collect();
     s.solved = (0..n).filter(|k| [0, 1, 3].contains(k)).collect();
     s.axes = s
@@ -123,19 +102,7 @@ pub fn manifold_spec(chain: &Chain) -> ManifoldSpec {
             count: 8,
         })
         .collect();
-    s.seeds = (0..8)
-        .map(|i| {
-            s.solved
-                .iter()
-                .enumerate()
-                .map(|(c, &k)| {
-                    let u = ((i as f64 + 0.5) * [0.7548776662, 0.5698402910, 0.4301597090][c % 3])
-                        .fract();
-                    s.limits[k][0] + (s.limits[k][1] - s.limits[k][0]) * u
-                })
-                .collect()
-        })
-        .collect();
+    s.seeds = kronecker_seeds(&s.solved, &s.limits, 8);
     s.newton.iterations = 40;
     s
 }

@@ -19,6 +19,12 @@ pub struct Validate {
     /// Disturbances of the rollout check (each run per inverse, without and with optimisation); 0 skips it.
     #[arg(long, default_value_t = 24)]
     pub rollouts: usize,
+    /// Random spatial chains of the spatial check (besides the Panda's position and pose tasks).
+    #[arg(long, default_value_t = 4)]
+    pub spatial_chains: usize,
+    /// Configurations per chain of the spatial check (about; a grid over every joint's range); 0 skips it.
+    #[arg(long, default_value_t = 2048)]
+    pub spatial_configs: usize,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
@@ -28,7 +34,12 @@ pub struct Validate {
 
 impl Validate {
     pub fn run(self) -> anyhow::Result<()> {
-        crate::validate::check_sizes(self.seed, self.arms, self.cells, self.rollouts)?;
+        crate::validate::check_sizes(
+            self.seed,
+            self.arms,
+            self.cells,
+            (self.rollouts, self.spatial_configs),
+        )?;
         let gpu = Gpu::require(&self.gpu_opts)?;
         let rep = (self.arms > 0)
             .then(|| run(&gpu, self.seed, self.arms, self.cells))
@@ -36,10 +47,22 @@ impl Validate {
         let roll = (self.rollouts > 0)
             .then(|| crate::validate::rollouts(&gpu, self.seed, self.rollouts))
             .transpose()?;
+        let spatial = (self.spatial_configs > 0)
+            .then(|| {
+                crate::validate::spatial::run(
+                    &gpu,
+                    self.seed,
+                    self.spatial_chains,
+                    self.spatial_configs,
+                )
+            })
+            .transpose()?;
         if self.json {
             println!(
                 "{}",
-                serde_json::to_string_pretty(&serde_json::json!({"sweep": rep, "rollouts": roll}))?
+                serde_json::to_string_pretty(
+                    &serde_json::json!({"sweep": rep, "rollouts": roll, "spatial": spatial})
+                )?
             );
         } else {
             match &rep {
@@ -50,6 +73,13 @@ impl Validate {
                 Some(r) => print!("{}", crate::validate::report::rollouts_text(r)),
                 None => println!("rollouts: not checked (--rollouts 0)"),
             }
+            match &spatial {
+                Some(s) => print!("{}", crate::validate::report::spatial_text(s)),
+                None => println!("spatial: not checked (--spatial-configs 0)"),
+            }
+        }
+        if spatial.as_ref().is_some_and(|s| !s.pass) {
+            anyhow::bail!("the spatial validation failed (see the table above)");
         }
         if roll.as_ref().is_some_and(|r| !r.pass) {
             anyhow::bail!("the rollout validation failed (see the table above)");

@@ -14,6 +14,7 @@ use crate::util::budget::MAX_ARM_LINKS;
 use crate::util::InputError;
 
 pub mod chain;
+pub mod random;
 pub mod urdf;
 
 pub use chain::{Chain, ChainPoint};

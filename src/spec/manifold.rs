@@ -136,3 +136,66 @@ pub trait ManifoldEngine {
         count: usize,
     ) -> anyhow::Result<ManifoldChunk>;
 }
+
+/// The configurations of a grid over every joint of `arm` within `limits` (`counts` values per joint, C order),
+/// as a manifold spec with every joint free, one empty seed and no Newton step: the spatial kernel then evaluates
+/// the measures at given configurations (the benchmark and the validation). Its statuses say whether each
+/// configuration holds `target`, which is irrelevant there; the measures come from
+/// `crate::gpu::manifold::ManifoldKernel::run_unmasked`.
+pub fn joint_grid(
+    arm: Arm,
+    limits: Vec<[f64; 2]>,
+    counts: &[usize],
+    point: ChainPoint,
+    force_dir: [f64; 3],
+) -> ManifoldSpec {
+    let n = arm.n();
+    let axes = (0..n)
+        .map(|k| Axis {
+            lo: limits[k][0],
+            hi: limits[k][1],
+            count: counts[k],
+        })
+        .collect();
+    ManifoldSpec {
+        arm,
+        target: [0.0; 3],
+        target_rot: None,
+        free: (0..n).collect(),
+        axes,
+        solved: Vec::new(),
+        seeds: vec![Vec::new()],
+        limits,
+        points: vec![point],
+        force_dir,
+        newton: Newton {
+            iterations: 0,
+            damping: 1e-3,
+            tol_pos: 1e-5,
+            tol_rot: 1e-4,
+        },
+    }
+}
+
+/// `count` seeds for the `solved` joints within `limits`: the Kronecker (R_d) sequence u_c = frac((i + ½) α_c)
+/// with α_c = 1/φ_d^(c+1), φ_d the positive root of x^(d+1) = x + 1 (Roberts 2018), mapped onto each joint's
+/// range. Deterministic, with no random state.
+pub fn kronecker_seeds(solved: &[usize], limits: &[[f64; 2]], count: usize) -> Vec<Vec<f64>> {
+    let d = solved.len().max(1);
+    let mut phi: f64 = 2.0;
+    for _ in 0..64 {
+        phi = (1.0 + phi).powf(1.0 / (d as f64 + 1.0));
+    }
+    (0..count)
+        .map(|i| {
+            solved
+                .iter()
+                .enumerate()
+                .map(|(c, &k)| {
+                    let u = ((i as f64 + 0.5) / phi.powi(c as i32 + 1)).fract();
+                    limits[k][0] + (limits[k][1] - limits[k][0]) * u
+                })
+                .collect()
+        })
+        .collect()
+}

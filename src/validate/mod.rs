@@ -4,6 +4,7 @@
 
 pub mod report;
 pub mod rollouts;
+pub mod spatial;
 pub mod sweep;
 
 pub use rollouts::{
@@ -21,7 +22,7 @@ pub fn check_sizes(
     seed: u64,
     arms: usize,
     cells: usize,
-    rollouts: usize,
+    (rollouts, spatial_configs): (usize, usize),
 ) -> Result<(), InputError> {
     if cells == 0 {
         return Err(InputError::new(
@@ -30,11 +31,11 @@ pub fn check_sizes(
             "give at least one cell per arm (nothing would be compared)",
         ));
     }
-    if arms == 0 && rollouts == 0 {
+    if arms == 0 && rollouts == 0 && spatial_configs == 0 {
         return Err(InputError::new(
             "arms",
-            "0 --rollouts 0",
-            "no arm and no rollout: nothing would be compared",
+            "0 --rollouts 0 --spatial-configs 0",
+            "no arm, no rollout and no spatial configuration: nothing would be compared",
         ));
     }
     // the arms' sizes cycle through n = 3…8 after the paper's case: the largest is among the first seven

@@ -85,3 +85,55 @@ pub fn rollouts_text(r: &RolloutReport) -> String {
     let _ = writeln!(out, "rollouts: {}", if r.pass { "PASS" } else { "FAIL" });
     out
 }
+
+/// The spatial kernels' report: the measures per quantity, and the manifold sweep's check.
+pub fn spatial_text(rep: &super::spatial::SpatialReport) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "validate: spatial kernel on {} vs f64, {} cases ({}), seed {}",
+        rep.adapter,
+        rep.cases.len(),
+        rep.cases.join(", "),
+        rep.seed
+    );
+    let _ = writeln!(
+        out,
+        "compared {} configurations; excluded {} near-singular (σmin/σmax(J) < {SINGULAR_MARGIN})",
+        rep.compared, rep.excluded_singular
+    );
+    let _ = writeln!(
+        out,
+        "{:<12} {:>10} {:>9} {:>7}  worst (error/tolerance) at",
+        "quantity", "relative", "err/tol", "result"
+    );
+    for q in &rep.quantities {
+        let at = q
+            .worst
+            .as_ref()
+            .map(|(case, _, g, r)| format!("{case}: gpu {g:.7e} f64 {r:.7e}"))
+            .unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "{:<12} {:>10.2e} {:>9.3} {:>7}  {at}",
+            q.quantity,
+            q.max_error,
+            q.max_ratio,
+            if q.pass { "pass" } else { "FAIL" }
+        );
+    }
+    let m = &rep.manifold;
+    let _ = writeln!(
+        out,
+        "manifold sweep, {}: {} of {} samples in 𝒜, largest f64 residual {:.2e} m (bound {:.2e}), {} outside the \
+         limits: {}",
+        m.case,
+        m.in_manifold,
+        m.samples,
+        m.max_residual,
+        m.residual_bound,
+        m.outside_limits,
+        if m.pass { "pass" } else { "FAIL" }
+    );
+    out
+}
