@@ -5,6 +5,7 @@
 //! path ([`cpu`]), the arm model ([`model`]) and the command-line interface ([`cli`]).
 
 pub mod bench;
+pub mod capability;
 pub mod cli;
 pub mod colour;
 pub mod cpu;

@@ -288,6 +288,78 @@ fn cases() -> Vec<Case> {
             study("seed = 18446744073709551615", "position = 0.5\nonset = 0.2"),
         ),
     ];
+    let cap = "capability --cpu --at panda_link4:0,0,0 --samples 1000 --out OUT";
+    v.extend([
+        case(
+            "capability voxel zero",
+            &format!("{cap} --voxel 0"),
+            &["--voxel 0", "finite number > 0"],
+        ),
+        case(
+            "capability voxels past 2^32",
+            &format!("{cap} --voxel 1e-4"),
+            &["--voxel 0.0001", "more than 2³² − 1 voxels"],
+        ),
+        case(
+            "capability voxels past memory",
+            &format!("{cap} --voxel 0.002"),
+            &["--voxel 0.002", "in memory", "available"],
+        ),
+        case(
+            "capability samples past 2^32",
+            "capability --cpu --at panda_link4:0,0,0 --samples 5e9 --out OUT",
+            &["--samples 5e9", "2³² − 1"],
+        ),
+        case(
+            "capability samples not whole",
+            "capability --cpu --at panda_link4:0,0,0 --samples 1.5 --out OUT",
+            &["--samples 1.5", "whole number"],
+        ),
+        case(
+            "capability samples zero",
+            "capability --cpu --at panda_link4:0,0,0 --samples 0 --out OUT",
+            &["--samples 0", "from 1"],
+        ),
+        case(
+            "capability without a force point",
+            "capability --cpu --samples 10 --out OUT",
+            &["--at", "LINK:X,Y,Z"],
+        ),
+        case(
+            "capability unknown link",
+            "capability --cpu --at nolink:0,0,0 --samples 10 --out OUT",
+            &["--at nolink:0,0,0", "no link"],
+        ),
+        case(
+            "capability force on the base",
+            "capability --cpu --at panda_link0:0,0,0 --samples 10 --out OUT",
+            &["--at panda_link0:0,0,0", "fixed to the world"],
+        ),
+        case(
+            "capability planar arm",
+            "capability --cpu --arm paper --at 2:1.0 --samples 10 --out OUT",
+            &["--arm paper", "URDF arms"],
+        ),
+        case(
+            "capability slice axis",
+            &format!("{cap} --slice w=1"),
+            &["--slice w=1", "x, y or z"],
+        ),
+        case(
+            "capability slice outside",
+            &format!("{cap} --slice z=5"),
+            &["--slice z=5", "outside the voxel box"],
+        ),
+        with_file(
+            case(
+                "capability config key",
+                "capability --cpu --config DIR/c.toml --out OUT",
+                &["c.toml: line 1, bogus:", "unknown field"],
+            ),
+            "c.toml",
+            "bogus = 1\n".to_string(),
+        ),
+    ]);
     if common::gpu().is_some() {
         // on the GPU, the 16-link limit comes before any shader is compiled
         v.push(case(

@@ -198,17 +198,19 @@ fn the_top_level_modules_form_layers() {
             "{leaf} should import nothing of the crate but util, imports {deps:?}"
         );
     }
-    // the drivers never name the command line, and the sweep driver never names the GPU
+    // the drivers never name the command line, and the sweep and capability drivers never name the GPU
     for (m, deps) in &top {
         if m != "cli" {
             assert!(!deps.contains("cli"), "{m} imports cli");
         }
     }
-    assert!(
-        !top["sweep"].contains("gpu"),
-        "the sweep driver imports gpu: {:?}",
-        top["sweep"]
-    );
+    for driver in ["sweep", "capability"] {
+        assert!(
+            !top[driver].contains("gpu"),
+            "the {driver} driver imports gpu: {:?}",
+            top[driver]
+        );
+    }
 }
 
 #[test]

@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use crate::gpu::{Gpu, GpuOptions, NO_ADAPTER_HINT};
 
 pub mod bench;
+pub mod capability;
 pub mod eval;
 pub mod info;
 pub mod merge;
@@ -35,6 +36,8 @@ pub enum Command {
     Sweep(sweep::Sweep),
     /// Closed-loop runs of the eq. 33 controller under external forces (f64 reference path).
     Simulate(simulate::Simulate),
+    /// Workspace capability maps of a URDF arm: the least s and ψ reachable in every voxel (GPU, or --cpu).
+    Capability(capability::Capability),
     /// Monte Carlo force studies: paired rollouts without and with optimisation (GPU, or --cpu).
     Montecarlo(montecarlo::MonteCarlo),
     /// Combine the shards of a sweep or of a study into the outputs of one unsplit run.
@@ -57,6 +60,7 @@ impl Cli {
             Command::Eval(c) => c.run(),
             Command::Sweep(c) => c.run(),
             Command::Simulate(c) => c.run(),
+            Command::Capability(c) => c.run(),
             Command::Montecarlo(c) => c.run(),
             Command::Merge(c) => c.run(),
             Command::Validate(c) => c.run(),

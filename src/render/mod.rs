@@ -6,6 +6,7 @@
 #![allow(clippy::too_many_arguments)]
 
 pub mod canvas;
+pub mod capability;
 /// The colormaps live in the [`crate::colour`] leaf; re-exported here for the drawing code.
 pub use crate::colour::colormap;
 pub mod figures;

@@ -3,6 +3,7 @@
 //! [`ChunkEngine`] trait that the WGSL kernel ([`crate::gpu::sweep`]) and the f64 reference
 //! ([`crate::sweep::reference`]) implement, so that the sweep driver ([`crate::sweep`]) names neither.
 
+pub mod capability;
 pub mod manifold;
 
 use anyhow::bail;

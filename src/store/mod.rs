@@ -28,6 +28,17 @@ pub fn sweep_engine<'g>(
     })
 }
 
+/// The engine of a capability map: the WGSL kernel on `gpu`, or the f64 twin without one.
+pub fn capability_engine<'g>(
+    gpu: Option<&'g Gpu>,
+    spec: &crate::spec::capability::CapabilitySpec,
+) -> anyhow::Result<Box<dyn crate::spec::capability::CapabilityEngine + 'g>> {
+    Ok(match gpu {
+        Some(g) => Box::new(crate::gpu::capability::CapabilityKernel::new(g, spec)?),
+        None => Box::new(crate::capability::twin::Twin::new(spec)),
+    })
+}
+
 /// How the CPU path describes itself in summaries.
 pub fn cpu_device() -> String {
     format!(
