@@ -129,10 +129,5 @@ pub trait ManifoldEngine {
     /// The most samples one call may ask for.
     fn max_chunk(&self) -> usize;
     /// Computes samples `start .. start + count` of `spec`.
-    fn run(
-        &mut self,
-        spec: &ManifoldSpec,
-        start: u64,
-        count: usize,
-    ) -> anyhow::Result<ManifoldChunk>;
+    fn run(&mut self, spec: &ManifoldSpec, start: u64, count: usize) -> anyhow::Result<ManifoldChunk>;
 }
