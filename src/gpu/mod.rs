@@ -39,6 +39,8 @@ pub fn kernel_source(kernel: &str, n: usize, consts: &[WgslConst]) -> String {
 }
 
 pub mod capability;
+pub mod chain;
+pub mod chain_stages;
 pub mod heatmap;
 pub mod reduce;
 pub mod rollout;
