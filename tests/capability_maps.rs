@@ -254,6 +254,152 @@ fn the_command_writes_its_map_and_repeats_it_byte_for_byte() {
     assert_eq!(files(&a), files(&c));
 }
 
+/// The f32 tolerance of a measure at q (as `forcesweep validate` states it for the sweep kernel): max(5·10⁻⁵,
+/// 16·ε₃₂·κ) with κ = κ(H) for s, κ(J)² for ψ⁺ and κ(J)²κ(H) for ψ̄.
+fn tolerance(spec: &CapabilitySpec, q: &[f64], m: usize) -> f64 {
+    let j = spec.arm.jacobian(q);
+    let sv = j.clone().svd(false, false).singular_values;
+    let kj = sv.max() / sv.min();
+    let ev = spec.arm.inertia(q).symmetric_eigen().eigenvalues;
+    let kh = ev.max() / ev.min();
+    let kappa = [kh, kj * kj, kj * kj * kh][m];
+    (16.0 * 6e-8 * kappa).max(5e-5)
+}
+
+/// Tips this close to a voxel face (m) may bin either way in f32.
+const NEAR: f64 = 1e-5;
+
+/// Per voxel, the samples whose tip lies within [`NEAR`] of it (so that f32 rounding may bin them there), and the
+/// number of samples within [`NEAR`] of any face.
+fn near_boundary(spec: &CapabilitySpec) -> (Vec<u32>, u64) {
+    let g = &spec.grid;
+    let mut near = vec![0u32; g.voxels()];
+    let mut total = 0;
+    for i in 0..spec.samples {
+        let tip = evaluate(spec, i).tip;
+        let cands: Vec<Vec<usize>> = (0..3)
+            .map(|a| {
+                let mut c: Vec<usize> = [-NEAR, 0.0, NEAR]
+                    .iter()
+                    .map(|d| ((tip[a] + d - g.origin[a]) / g.size).floor() as usize)
+                    .collect();
+                c.dedup();
+                c
+            })
+            .collect();
+        if cands.iter().all(|c| c.len() == 1) {
+            continue;
+        }
+        total += 1;
+        for &x in &cands[0] {
+            for &y in &cands[1] {
+                for &z in &cands[2] {
+                    near[(x * g.shape[1] + y) * g.shape[2] + z] += 1;
+                }
+            }
+        }
+    }
+    (near, total)
+}
+
+fn gpu_volumes(spec: &CapabilitySpec, gpu: &forcesweep::gpu::Gpu, chunk: usize) -> Volumes {
+    let mut k = forcesweep::gpu::capability::CapabilityKernel::new(gpu, spec).unwrap();
+    compute(spec, &mut k, Some(chunk), false).unwrap().0
+}
+
+/// The GPU's volumes against the f64 twin's, voxel by voxel: counts differ only by samples within 10⁻⁵ m of a
+/// voxel face; where the argmins agree the minima agree to the measure's f32 tolerance at that sample; where
+/// they differ (near-ties in f32) the GPU's argmin is, in f64, within that tolerance of the twin's minimum; and
+/// every GPU argmin, recomputed in f64, lies within 10⁻⁵ m of its voxel with the stored minimum as its value.
+fn the_gpu_volumes_agree_with_the_f64_twin() {
+    let gpu = common::gpu().expect("a GPU");
+    let spec = job(0.05, 100_000).spec;
+    let twin = twin_volumes(&spec, 8192);
+    let dev = gpu_volumes(&spec, &gpu, 8192);
+    let (near, near_total) = near_boundary(&spec);
+    assert!(
+        near_total < spec.samples / 100,
+        "{near_total} samples near a face"
+    );
+    let mut moved = 0;
+    for v in 0..spec.grid.voxels() {
+        let d = (dev.count[v] as i64 - twin.count[v] as i64).unsigned_abs();
+        assert!(
+            d <= near[v] as u64,
+            "voxel {v}: counts {} vs {}",
+            dev.count[v],
+            twin.count[v]
+        );
+        moved += d;
+    }
+    let (mut agree, mut differ) = (0, 0);
+    for m in 0..3 {
+        for v in 0..spec.grid.voxels() {
+            let (a, b) = (twin.argmin[m][v], dev.argmin[m][v]);
+            if a == NO_SAMPLE || b == NO_SAMPLE {
+                assert!(
+                    near[v] > 0 || a == b,
+                    "{} voxel {v}: one engine has no value",
+                    MEASURES[m]
+                );
+                continue;
+            }
+            let at_dev = evaluate(&spec, b as u64);
+            let tol = tolerance(&spec, &at_dev.q, m);
+            let got = dev.min[m][v] as f64;
+            assert!(
+                (got - at_dev.values[m]).abs() <= tol * at_dev.values[m],
+                "{} voxel {v}: stored {got} vs {} at its argmin {b} (tolerance {tol:.1e})",
+                MEASURES[m],
+                at_dev.values[m]
+            );
+            let c = spec.grid.unflatten(v);
+            let lo = spec.grid.corner(c);
+            for ax in 0..3 {
+                let (p, l) = (at_dev.tip[ax], lo[ax]);
+                assert!(
+                    p >= l - NEAR && p < l + spec.grid.size + NEAR,
+                    "argmin {b} outside voxel {c:?}"
+                );
+            }
+            let want = twin.min[m][v] as f64;
+            if a == b {
+                agree += 1;
+                assert!(
+                    (got - want).abs() <= tol * want,
+                    "{} voxel {v}: {got} vs {want}",
+                    MEASURES[m]
+                );
+            } else if near[v] == 0 {
+                differ += 1;
+                assert!(
+                    at_dev.values[m] <= want * (1.0 + tol),
+                    "{} voxel {v}: the GPU's argmin {b} has {} in f64, the twin's minimum is {want} (tolerance {tol:.1e})",
+                    MEASURES[m],
+                    at_dev.values[m]
+                );
+            }
+        }
+    }
+    eprintln!(
+        "{} samples: {near_total} within {NEAR} m of a face, {moved} binned elsewhere; argmins agree in {agree} \
+         voxel-measures, differ (near-ties) in {differ}",
+        spec.samples
+    );
+    assert!(differ * 20 < agree, "argmins differ in {differ} of {agree}");
+}
+
+/// The GPU's volumes are the same bits from two runs and from two chunk sizes.
+fn the_gpu_stream_reproduces_across_runs_and_chunk_sizes() {
+    let gpu = common::gpu().expect("a GPU");
+    let spec = job(0.05, 50_000).spec;
+    let a = gpu_volumes(&spec, &gpu, 4096);
+    assert!(same(&a, &gpu_volumes(&spec, &gpu, 4096)));
+    assert!(same(&a, &gpu_volumes(&spec, &gpu, 50_000)));
+    assert!(same(&a, &gpu_volumes(&spec, &gpu, 777)));
+    assert_eq!(a.count.iter().map(|&c| c as u64).sum::<u64>(), 50_000);
+}
+
 common::test_main!(
     cpu: [
         the_stream_is_the_kronecker_sequence,
@@ -261,5 +407,8 @@ common::test_main!(
         every_argmin_lies_in_its_voxel_and_attains_the_least_value_there,
         the_command_writes_its_map_and_repeats_it_byte_for_byte,
     ],
-    gpu: [],
+    gpu: [
+        the_gpu_volumes_agree_with_the_f64_twin,
+        the_gpu_stream_reproduces_across_runs_and_chunk_sizes,
+    ],
 );

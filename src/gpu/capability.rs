@@ -60,7 +60,15 @@ pub struct CapabilityKernel<'g> {
 fn params(spec: &CapabilitySpec) -> GpuCapParams {
     let g = &spec.grid;
     let per_joint = |f: &dyn Fn(usize) -> f32| -> [[f32; 4]; MAX_LINKS / 4] {
-        std::array::from_fn(|w| std::array::from_fn(|c| if w * 4 + c < spec.n() { f(w * 4 + c) } else { 0.0 }))
+        std::array::from_fn(|w| {
+            std::array::from_fn(|c| {
+                if w * 4 + c < spec.n() {
+                    f(w * 4 + c)
+                } else {
+                    0.0
+                }
+            })
+        })
     };
     let o = spec.point.offset;
     GpuCapParams {
@@ -72,7 +80,12 @@ fn params(spec: &CapabilitySpec) -> GpuCapParams {
         ny: g.shape[1] as u32,
         nz: g.shape[2] as u32,
         _pad0: 0,
-        origin: [g.origin[0] as f32, g.origin[1] as f32, g.origin[2] as f32, g.size as f32],
+        origin: [
+            g.origin[0] as f32,
+            g.origin[1] as f32,
+            g.origin[2] as f32,
+            g.size as f32,
+        ],
         offset: [o[0] as f32, o[1] as f32, o[2] as f32, 0.0],
         lo: per_joint(&|k| spec.ranges[k][0] as f32),
         hi: per_joint(&|k| spec.ranges[k][1] as f32),
@@ -82,11 +95,38 @@ fn params(spec: &CapabilitySpec) -> GpuCapParams {
     }
 }
 
+/// A bind group of `buffers[b]` at binding b for every b in `used`.
+fn bind(
+    gpu: &Gpu,
+    pipeline: &wgpu::ComputePipeline,
+    buffers: &[&wgpu::Buffer],
+    used: &[u32],
+) -> anyhow::Result<wgpu::BindGroup> {
+    let entries: Vec<wgpu::BindGroupEntry> = used
+        .iter()
+        .map(|&b| wgpu::BindGroupEntry {
+            binding: b,
+            resource: buffers[b as usize].as_entire_binding(),
+        })
+        .collect();
+    gpu.checked("binding the capability buffers", || {
+        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("capability"),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        })
+    })
+}
+
 impl<'g> CapabilityKernel<'g> {
     pub fn new(gpu: &'g Gpu, spec: &CapabilitySpec) -> anyhow::Result<Self> {
         let n = spec.n();
         let voxels = spec.grid.voxels();
-        let limit = gpu.device.limits().max_storage_buffer_binding_size.min(gpu.device.limits().max_buffer_size);
+        let limit = gpu
+            .device
+            .limits()
+            .max_storage_buffer_binding_size
+            .min(gpu.device.limits().max_buffer_size);
         let volume_bytes = (3 * voxels as u64).saturating_mul(4);
         if !(1..=MAX_LINKS).contains(&n) || spec.point.body >= n {
             bail!("the capability kernel takes 1 to {MAX_LINKS} joints and a force point on one of them");
@@ -104,7 +144,10 @@ impl<'g> CapabilityKernel<'g> {
             )
             .into());
         }
-        let chunk = CHUNK.min((limit / 16) as usize).min(spec.samples as usize).max(1);
+        let chunk = CHUNK
+            .min((limit / 16) as usize)
+            .min(spec.samples as usize)
+            .max(1);
         // SAFETY: loops run to the compile-time N ≤ MAX_LINKS or M = 3; the chain buffer holds CHAIN_HEADER +
         // CHAIN_STRIDE·N words (`pack`); the force point's body is < N (checked above); an invocation's sample g is
         // below `count` ≤ `chunk`, the length of PAIRS; a voxel index is used only after the check that its three
@@ -115,18 +158,30 @@ impl<'g> CapabilityKernel<'g> {
         };
         let dev = &gpu.device;
         let p = params(spec);
-        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let storage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
         let init = |label, contents: &[u8], usage| {
-            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
+            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage,
+            })
         };
-        let filled = |label, word: u32, len: usize| init(label, bytemuck::cast_slice(&vec![word; len]), storage);
+        let filled = |label, word: u32, len: usize| {
+            init(label, bytemuck::cast_slice(&vec![word; len]), storage)
+        };
         let params_buf = init(
             "capability params",
             bytemuck::bytes_of(&p),
             wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         );
         let chain = pack(&spec.arm.chain, &spec.ranges);
-        let chain_buf = init("chain", bytemuck::cast_slice(&chain), wgpu::BufferUsages::STORAGE);
+        let chain_buf = init(
+            "chain",
+            bytemuck::cast_slice(&chain),
+            wgpu::BufferUsages::STORAGE,
+        );
         let volumes = [
             filled("capability minima", f32::INFINITY.to_bits(), 3 * voxels),
             filled("capability ties", NO_SAMPLE, 3 * voxels),
@@ -139,12 +194,33 @@ impl<'g> CapabilityKernel<'g> {
             usage: wgpu::BufferUsages::STORAGE,
             mapped_at_creation: false,
         });
-        let buffers = [&params_buf, &chain_buf, &volumes[0], &volumes[1], &volumes[2], &counts, &pairs];
+        let buffers = [
+            &params_buf,
+            &chain_buf,
+            &volumes[0],
+            &volumes[1],
+            &volumes[2],
+            &counts,
+            &pairs,
+        ];
+        // each entry point's layout holds only the bindings it uses
+        let used: [&[u32]; 3] = [&[0, 1, 2, 5, 6], &[0, 2, 3, 4, 6], &[0, 2, 4, 6]];
         let binds = pipelines
             .iter()
-            .map(|pl| gpu.bind_buffers("capability", &pl.get_bind_group_layout(0), &buffers))
+            .zip(used)
+            .map(|(pl, used)| bind(gpu, pl, &buffers, used))
             .collect::<anyhow::Result<Vec<_>>>()?;
-        Ok(CapabilityKernel { gpu, pipelines, binds, params: p, params_buf, volumes, counts, chunk, voxels })
+        Ok(CapabilityKernel {
+            gpu,
+            pipelines,
+            binds,
+            params: p,
+            params_buf,
+            volumes,
+            counts,
+            chunk,
+            voxels,
+        })
     }
 
     /// Copies `buf` back to the host as u32 words.
@@ -159,12 +235,17 @@ impl<'g> CapabilityKernel<'g> {
         });
         let mut enc = gpu
             .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("capability readback") });
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("capability readback"),
+            });
         enc.copy_buffer_to_buffer(buf, 0, &staging, 0, size);
         let idx = gpu.queue.submit([enc.finish()]);
         let slice = staging.slice(..);
         gpu.map_read(&slice, idx, what)?;
-        let out = bytemuck::cast_slice::<u8, u32>(&slice.get_mapped_range().context("reading the volumes")?).to_vec();
+        let out = bytemuck::cast_slice::<u8, u32>(
+            &slice.get_mapped_range().context("reading the volumes")?,
+        )
+        .to_vec();
         staging.unmap();
         Ok(out)
     }
@@ -180,12 +261,16 @@ impl CapabilityEngine for CapabilityKernel<'_> {
             return Ok(());
         }
         if count > self.chunk || start + count as u64 > crate::spec::capability::MAX_SAMPLES {
-            bail!("capability chunk of {count} samples from {start}: past the kernel's {} or 2³² − 1", self.chunk);
+            bail!(
+                "capability chunk of {count} samples from {start}: past the kernel's {} or 2³² − 1",
+                self.chunk
+            );
         }
         let gpu = self.gpu;
         self.params.start = start as u32;
         self.params.count = count as u32;
-        gpu.queue.write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
+        gpu.queue
+            .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
         let encoders: Vec<wgpu::CommandBuffer> = ["main", "stale", "claim"]
             .iter()
             .zip(self.pipelines.iter().zip(&self.binds))
@@ -193,7 +278,10 @@ impl CapabilityEngine for CapabilityKernel<'_> {
             .collect();
         let idx = gpu.queue.submit(encoders);
         gpu.device
-            .poll(wgpu::PollType::Wait { submission_index: Some(idx), timeout: None })
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(idx),
+                timeout: None,
+            })
             .context("waiting for the capability chunk")?;
         Ok(())
     }
@@ -206,7 +294,13 @@ impl CapabilityEngine for CapabilityKernel<'_> {
         let min = std::array::from_fn(|m| {
             mins[m * v..(m + 1) * v]
                 .iter()
-                .map(|&b| if b < 0x7f80_0000 { f32::from_bits(b) } else { f32::NAN })
+                .map(|&b| {
+                    if b < 0x7f80_0000 {
+                        f32::from_bits(b)
+                    } else {
+                        f32::NAN
+                    }
+                })
                 .collect()
         });
         let argmin = std::array::from_fn(|m| args[m * v..(m + 1) * v].to_vec());
@@ -215,7 +309,11 @@ impl CapabilityEngine for CapabilityKernel<'_> {
             argmin,
             count: counts[..v].to_vec(),
             outside: counts[v] as u64,
-            nonfinite: [counts[v + 1] as u64, counts[v + 2] as u64, counts[v + 3] as u64],
+            nonfinite: [
+                counts[v + 1] as u64,
+                counts[v + 2] as u64,
+                counts[v + 3] as u64,
+            ],
         })
     }
 }
