@@ -428,3 +428,39 @@ fn shared_constants_come_from_rust() {
         ref other => panic!("HeatParams.levels is {other:?}"),
     }
 }
+
+#[test]
+fn capability_mirrors_match_naga_layout() {
+    use forcesweep::gpu::capability::{specialise, GpuCapParams};
+    macro_rules! members {
+        ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
+    }
+    let module = naga::front::wgsl::parse_str(&specialise(7)).expect("capability.wgsl parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    check(
+        &module,
+        &layouter,
+        "CapParams",
+        size_of::<GpuCapParams>(),
+        align_of::<GpuCapParams>(),
+        members!(GpuCapParams: start, count, voxels, body, nx, ny, nz, _pad0, origin, offset, lo, hi, mult),
+    );
+    // uniform-buffer rules: the per-joint arrays on 16-byte strides
+    assert_eq!(offset_of!(GpuCapParams, lo) % 16, 0);
+    // the kernel validates for every chain size, with the constant NONE the host writes
+    for n in 1..=MAX_LINKS {
+        let src = specialise(n);
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("capability n = {n}: {e}"));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("capability n = {n}: {e:?}"));
+        assert_eq!(wgsl_u32(&module, "NONE"), Some(u32::MAX));
+        assert_eq!(wgsl_u32(&module, "N"), Some(n as u32));
+    }
+    assert!(!forcesweep::gpu::capability::SHADER.contains("const NONE"));
+}
