@@ -5,6 +5,9 @@
 //! the GPU kernel's volumes agree with the f64 twin's voxel by voxel; the command writes its files and repeats
 //! from its `config.toml`.
 
+// voxels and measures are indexed by position on purpose, as in the volumes
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use forcesweep::capability::twin::{evaluate, Twin};

@@ -162,10 +162,7 @@ fn summary(job: &CapabilityJob, vol: &Volumes, files: Vec<String>) -> Capability
 }
 
 /// `.npy` bytes of `data` with `shape`.
-fn npy<T: npyz::AutoSerialize>(shape: &[u64], data: &[T]) -> anyhow::Result<Vec<u8>>
-where
-    T: Clone,
-{
+fn npy<T: npyz::AutoSerialize + Clone>(shape: &[u64], data: &[T]) -> anyhow::Result<Vec<u8>> {
     use npyz::WriterBuilder;
     let mut buf = std::io::Cursor::new(Vec::new());
     {

@@ -50,9 +50,7 @@ pub struct CapabilityKernel<'g> {
     pipelines: Vec<wgpu::ComputePipeline>,
     binds: Vec<wgpu::BindGroup>,
     params: GpuCapParams,
-    params_buf: wgpu::Buffer,
-    volumes: [wgpu::Buffer; 3],
-    counts: wgpu::Buffer,
+    buffers: Buffers,
     chunk: usize,
     voxels: usize,
 }
@@ -118,46 +116,52 @@ fn bind(
     })
 }
 
-impl<'g> CapabilityKernel<'g> {
-    pub fn new(gpu: &'g Gpu, spec: &CapabilitySpec) -> anyhow::Result<Self> {
-        let n = spec.n();
-        let voxels = spec.grid.voxels();
-        let limit = gpu
-            .device
-            .limits()
-            .max_storage_buffer_binding_size
-            .min(gpu.device.limits().max_buffer_size);
-        let volume_bytes = (3 * voxels as u64).saturating_mul(4);
-        if !(1..=MAX_LINKS).contains(&n) || spec.point.body >= n {
-            bail!("the capability kernel takes 1 to {MAX_LINKS} joints and a force point on one of them");
-        }
-        if 3 * voxels as u64 + 4 > u32::MAX as u64 || volume_bytes > limit {
-            return Err(crate::util::InputError::new(
-                "voxel",
-                spec.grid.size,
-                format!(
-                    "the {voxels} voxels' volumes need {} per buffer on the device, {} holds at most {}",
-                    crate::util::budget::bytes(volume_bytes),
-                    gpu.adapter.name,
-                    crate::util::budget::bytes(limit)
-                ),
-            )
-            .into());
-        }
-        let chunk = CHUNK
-            .min((limit / 16) as usize)
-            .min(spec.samples as usize)
-            .max(1);
-        // SAFETY: loops run to the compile-time N ≤ MAX_LINKS or M = 3; the chain buffer holds CHAIN_HEADER +
-        // CHAIN_STRIDE·N words (`pack`); the force point's body is < N (checked above); an invocation's sample g is
-        // below `count` ≤ `chunk`, the length of PAIRS; a voxel index is used only after the check that its three
-        // coordinates are within the shape, so m · voxels + v < 3 · voxels (the volumes' length) and the counts
-        // are indexed below voxels + 4 (their length).
-        let pipelines = unsafe {
-            gpu.trusted_compute_pipelines("capability", specialise(n), &["main", "stale", "claim"])?
-        };
+/// The largest chunk of samples the device takes for `spec`, after refusing (naming `--voxel`) volumes that
+/// exceed the device's storage bindings or 32-bit indices.
+fn device_chunk(gpu: &Gpu, spec: &CapabilitySpec) -> anyhow::Result<usize> {
+    let (n, voxels) = (spec.n(), spec.grid.voxels());
+    let limits = gpu.device.limits();
+    let limit = limits
+        .max_storage_buffer_binding_size
+        .min(limits.max_buffer_size);
+    let volume_bytes = (3 * voxels as u64).saturating_mul(4);
+    if !(1..=MAX_LINKS).contains(&n) || spec.point.body >= n {
+        bail!(
+            "the capability kernel takes 1 to {MAX_LINKS} joints and a force point on one of them"
+        );
+    }
+    if 3 * voxels as u64 + 4 > u32::MAX as u64 || volume_bytes > limit {
+        return Err(crate::util::InputError::new(
+            "voxel",
+            spec.grid.size,
+            format!(
+                "the {voxels} voxels' volumes need {} per buffer on the device, {} holds at most {}",
+                crate::util::budget::bytes(volume_bytes),
+                gpu.adapter.name,
+                crate::util::budget::bytes(limit)
+            ),
+        )
+        .into());
+    }
+    Ok(CHUNK
+        .min((limit / 16) as usize)
+        .min(spec.samples as usize)
+        .max(1))
+}
+
+/// The kernel's buffers: parameters, chain, the three volumes (minima, ties, argmins), counts, a chunk's pairs.
+struct Buffers {
+    params: wgpu::Buffer,
+    chain: wgpu::Buffer,
+    volumes: [wgpu::Buffer; 3],
+    counts: wgpu::Buffer,
+    pairs: wgpu::Buffer,
+}
+
+impl Buffers {
+    fn new(gpu: &Gpu, spec: &CapabilitySpec, p: &GpuCapParams, chunk: usize) -> Buffers {
         let dev = &gpu.device;
-        let p = params(spec);
+        let voxels = spec.grid.voxels();
         let storage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_SRC
             | wgpu::BufferUsages::COPY_DST;
@@ -171,55 +175,80 @@ impl<'g> CapabilityKernel<'g> {
         let filled = |label, word: u32, len: usize| {
             init(label, bytemuck::cast_slice(&vec![word; len]), storage)
         };
-        let params_buf = init(
-            "capability params",
-            bytemuck::bytes_of(&p),
-            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        );
         let chain = pack(&spec.arm.chain, &spec.ranges);
-        let chain_buf = init(
-            "chain",
-            bytemuck::cast_slice(&chain),
-            wgpu::BufferUsages::STORAGE,
-        );
-        let volumes = [
-            filled("capability minima", f32::INFINITY.to_bits(), 3 * voxels),
-            filled("capability ties", NO_SAMPLE, 3 * voxels),
-            filled("capability argmins", NO_SAMPLE, 3 * voxels),
-        ];
-        let counts = filled("capability counts", 0, voxels + 4);
-        let pairs = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("capability pairs"),
-            size: (chunk * 16) as u64,
-            usage: wgpu::BufferUsages::STORAGE,
-            mapped_at_creation: false,
-        });
-        let buffers = [
-            &params_buf,
-            &chain_buf,
-            &volumes[0],
-            &volumes[1],
-            &volumes[2],
-            &counts,
-            &pairs,
-        ];
+        Buffers {
+            params: init(
+                "capability params",
+                bytemuck::bytes_of(p),
+                wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            ),
+            chain: init(
+                "chain",
+                bytemuck::cast_slice(&chain),
+                wgpu::BufferUsages::STORAGE,
+            ),
+            volumes: [
+                filled("capability minima", f32::INFINITY.to_bits(), 3 * voxels),
+                filled("capability ties", NO_SAMPLE, 3 * voxels),
+                filled("capability argmins", NO_SAMPLE, 3 * voxels),
+            ],
+            counts: filled("capability counts", 0, voxels + 4),
+            pairs: dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("capability pairs"),
+                size: (chunk * 16) as u64,
+                usage: wgpu::BufferUsages::STORAGE,
+                mapped_at_creation: false,
+            }),
+        }
+    }
+
+    /// In binding order.
+    fn all(&self) -> [&wgpu::Buffer; 7] {
+        let v = &self.volumes;
+        [
+            &self.params,
+            &self.chain,
+            &v[0],
+            &v[1],
+            &v[2],
+            &self.counts,
+            &self.pairs,
+        ]
+    }
+}
+
+impl<'g> CapabilityKernel<'g> {
+    pub fn new(gpu: &'g Gpu, spec: &CapabilitySpec) -> anyhow::Result<Self> {
+        let chunk = device_chunk(gpu, spec)?;
+        // SAFETY: loops run to the compile-time N ≤ MAX_LINKS or M = 3; the chain buffer holds CHAIN_HEADER +
+        // CHAIN_STRIDE·N words (`pack`); the force point's body is < N (checked by `device_chunk`); an
+        // invocation's sample g is below `count` ≤ `chunk`, the length of PAIRS; a voxel index is used only after
+        // the check that its three coordinates are within the shape, so m · voxels + v < 3 · voxels (the volumes'
+        // length) and the counts are indexed below voxels + 4 (their length).
+        let pipelines = unsafe {
+            gpu.trusted_compute_pipelines(
+                "capability",
+                specialise(spec.n()),
+                &["main", "stale", "claim"],
+            )?
+        };
+        let p = params(spec);
+        let b = Buffers::new(gpu, spec, &p, chunk);
         // each entry point's layout holds only the bindings it uses
         let used: [&[u32]; 3] = [&[0, 1, 2, 5, 6], &[0, 2, 3, 4, 6], &[0, 2, 4, 6]];
         let binds = pipelines
             .iter()
             .zip(used)
-            .map(|(pl, used)| bind(gpu, pl, &buffers, used))
+            .map(|(pl, used)| bind(gpu, pl, &b.all(), used))
             .collect::<anyhow::Result<Vec<_>>>()?;
         Ok(CapabilityKernel {
             gpu,
             pipelines,
             binds,
             params: p,
-            params_buf,
-            volumes,
-            counts,
+            buffers: b,
             chunk,
-            voxels,
+            voxels: spec.grid.voxels(),
         })
     }
 
@@ -270,7 +299,7 @@ impl CapabilityEngine for CapabilityKernel<'_> {
         self.params.start = start as u32;
         self.params.count = count as u32;
         gpu.queue
-            .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
+            .write_buffer(&self.buffers.params, 0, bytemuck::bytes_of(&self.params));
         let encoders: Vec<wgpu::CommandBuffer> = ["main", "stale", "claim"]
             .iter()
             .zip(self.pipelines.iter().zip(&self.binds))
@@ -288,9 +317,9 @@ impl CapabilityEngine for CapabilityKernel<'_> {
 
     fn volumes(&mut self) -> anyhow::Result<Volumes> {
         let v = self.voxels;
-        let mins = self.read(&self.volumes[0], "capability minima")?;
-        let args = self.read(&self.volumes[2], "capability argmins")?;
-        let counts = self.read(&self.counts, "capability counts")?;
+        let mins = self.read(&self.buffers.volumes[0], "capability minima")?;
+        let args = self.read(&self.buffers.volumes[2], "capability argmins")?;
+        let counts = self.read(&self.buffers.counts, "capability counts")?;
         let min = std::array::from_fn(|m| {
             mins[m * v..(m + 1) * v]
                 .iter()
