@@ -50,6 +50,19 @@ fn scenarios(root: &Path) -> Vec<(&'static str, Vec<String>)> {
             "montecarlo",
             s(&["montecarlo", "--config", study.to_str().unwrap(), "--cpu"]),
         ),
+        (
+            "capability",
+            s(&[
+                "capability",
+                "--at",
+                "panda_link4:0,0,0",
+                "--voxel",
+                "0.05",
+                "--samples",
+                "1e5",
+                "--cpu",
+            ]),
+        ),
     ]
 }
 

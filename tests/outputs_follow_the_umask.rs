@@ -121,6 +121,21 @@ fn every_output_kind_is_0644_under_umask_022_and_follows_another_umask() {
         ],
         0o022,
     );
+    run(
+        &[
+            "capability",
+            "--at",
+            "panda_link4:0,0,0",
+            "--voxel",
+            "0.1",
+            "--samples",
+            "2000",
+            "--cpu",
+            "--out",
+            &p("022/capability"),
+        ],
+        0o022,
+    );
     let exts = check(&t.join("022"), 0o644, 0o755);
     for x in ["png", "json", "csv", "toml", "html", "npy"] {
         assert!(exts.contains(x), "no .{x} file was checked: {exts:?}");
