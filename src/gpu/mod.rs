@@ -42,6 +42,7 @@ pub mod capability;
 pub mod chain;
 pub mod chain_stages;
 pub mod heatmap;
+pub mod manifold;
 pub mod reduce;
 pub mod rollout;
 pub mod stages;
