@@ -24,6 +24,7 @@ pub mod ik;
 pub mod integrate;
 pub mod inverse;
 pub mod kinematics;
+pub mod manifold;
 pub mod measures;
 pub mod rigid;
 

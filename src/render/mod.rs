@@ -10,6 +10,7 @@ pub mod canvas;
 pub use crate::colour::colormap;
 pub mod figures;
 pub mod heatmap;
+pub mod manifold;
 pub mod mcfig;
 pub mod plots;
 pub mod simfig;

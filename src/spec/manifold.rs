@@ -111,6 +111,59 @@ impl ManifoldSpec {
     pub fn pose(&self) -> bool {
         self.arm.task == Task::Pose
     }
+
+    /// The held tip as the f64 twin reads it.
+    pub fn twin_target(&self) -> crate::cpu::manifold::Target {
+        crate::cpu::manifold::Target {
+            pos: glam::DVec3::from_array(self.target),
+            rot: self
+                .target_rot
+                .map(|rows| glam::DMat3::from_cols_array_2d(&rows).transpose()),
+        }
+    }
+
+    /// The sweep as the f64 twin reads it ([`crate::cpu::manifold::Problem`]).
+    pub fn problem(&self) -> crate::cpu::manifold::Problem<'_> {
+        crate::cpu::manifold::Problem {
+            arm: &self.arm,
+            target: self.twin_target(),
+            solved: &self.solved,
+            limits: &self.limits,
+            points: &self.points,
+            force_dir: glam::DVec3::from_array(self.force_dir),
+            iterations: self.newton.iterations,
+            damping: self.newton.damping,
+            tol_pos: self.newton.tol_pos,
+            tol_rot: self.newton.tol_rot,
+        }
+    }
+
+    /// The flat cell and seed of sample `i`.
+    pub fn cell_seed(&self, i: u64) -> (u64, usize) {
+        let s = self.seeds.len() as u64;
+        (i / s, (i % s) as usize)
+    }
+
+    /// The grid multi-index of flat cell `cell` (C order).
+    pub fn unravel(&self, mut cell: u64) -> Vec<usize> {
+        let mut idx = vec![0; self.axes.len()];
+        for (k, a) in self.axes.iter().enumerate().rev() {
+            idx[k] = (cell % a.count as u64) as usize;
+            cell /= a.count as u64;
+        }
+        idx
+    }
+}
+
+impl Newton {
+    /// The defaults of a sweep, chosen to converge in f32 on the GPU as in f64: 40 steps, λ = 10⁻³ m,
+    /// 10⁻⁵ m and 10⁻⁴ rad.
+    pub const DEFAULT: Newton = Newton {
+        iterations: 40,
+        damping: 1e-3,
+        tol_pos: 1e-5,
+        tol_rot: 1e-4,
+    };
 }
 
 /// What an engine computed for samples `start .. start + count`: per sample its status, its configuration q
@@ -129,5 +182,10 @@ pub trait ManifoldEngine {
     /// The most samples one call may ask for.
     fn max_chunk(&self) -> usize;
     /// Computes samples `start .. start + count` of `spec`.
-    fn run(&mut self, spec: &ManifoldSpec, start: u64, count: usize) -> anyhow::Result<ManifoldChunk>;
+    fn run(
+        &mut self,
+        spec: &ManifoldSpec,
+        start: u64,
+        count: usize,
+    ) -> anyhow::Result<ManifoldChunk>;
 }

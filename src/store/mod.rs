@@ -7,12 +7,15 @@
 //! - [`eval`]: the text form of an evaluation.
 
 pub mod eval;
+pub mod manifold;
 pub mod sim;
 pub mod sweep;
 
 use crate::gpu::sweep::SweepKernel;
 use crate::gpu::Gpu;
+use crate::spec::manifold::{ManifoldEngine, ManifoldSpec};
 use crate::spec::{ChunkEngine, SweepSpec};
+use crate::sweep::manifold::reference::Twin;
 use crate::sweep::reference::Reference;
 
 /// The engine of a sweep: the WGSL kernel on `gpu`, or the f64 reference without one. `aux` asks the kernel for
@@ -26,6 +29,28 @@ pub fn sweep_engine<'g>(
         Some(g) => Box::new(SweepKernel::new(g, spec, aux)?),
         None => Box::new(Reference::new(spec)),
     })
+}
+
+/// The engine of a spatial arm's manifold sweep and the device it runs on, in words: the WGSL kernel on `gpu`,
+/// or the f64 twin ([`crate::sweep::manifold::reference::Twin`]) without one.
+pub fn manifold_engine<'g>(
+    gpu: Option<&'g Gpu>,
+    spec: &ManifoldSpec,
+) -> anyhow::Result<(Box<dyn ManifoldEngine + 'g>, String)> {
+    let _ = spec;
+    Ok(match gpu {
+        // ↓ THE GPU ENGINE GOES HERE (crate::gpu::manifold, with g.describe()); the f64 twin for now
+        Some(_g) => (Box::new(Twin::new()), cpu_twin_device()),
+        None => (Box::new(Twin::new()), cpu_twin_device()),
+    })
+}
+
+/// How the f64 twin of a manifold sweep describes itself.
+pub fn cpu_twin_device() -> String {
+    format!(
+        "cpu: f64 twin (nalgebra), rayon on {} threads",
+        rayon::current_num_threads()
+    )
 }
 
 /// How the CPU path describes itself in summaries.

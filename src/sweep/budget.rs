@@ -132,6 +132,71 @@ impl SweepSize {
     }
 }
 
+/// The sizes that set what a manifold sweep needs (`crate::sweep::manifold`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ManifoldSize {
+    /// Grid cells and samples (cells × seeds), saturating.
+    pub cells: u64,
+    pub samples: u64,
+    pub points: u64,
+    pub joints: u64,
+    /// Samples per chunk.
+    pub chunk: u64,
+    /// Measures written as `.npy` files per point (0 with `--fields none`).
+    pub measures_written: u64,
+    /// PNGs drawn (each at most [`PNG_BYTES`]).
+    pub pictures: u64,
+}
+
+/// An upper bound of one picture's file.
+pub const PNG_BYTES: u64 = 4 << 20;
+
+impl ManifoldSize {
+    /// The `.npy` files written (status and q, then the selected measures per point).
+    pub fn files(&self) -> u64 {
+        if self.measures_written == 0 {
+            return 0;
+        }
+        product(&[self.points, self.measures_written]).saturating_add(2)
+    }
+
+    /// Memory held while the sweep runs (two chunks of results, the engine's f64 rows, the per-cell minima and
+    /// the statistics), the bytes its directory takes, and the files open at once.
+    pub fn needs(&self) -> Needs {
+        let stats = product(&[MEASURES.len() as u64, self.points]);
+        let per_sample = product(&[4, stats])
+            .saturating_add(product(&[12, self.joints]))
+            .saturating_add(64);
+        let memory = [
+            product(&[3, self.chunk.min(self.samples), per_sample]),
+            product(&[4, stats, self.cells]),
+            product(&[stats, 64 + 4 * self.joints]),
+        ]
+        .iter()
+        .fold(0u64, |a, &b| a.saturating_add(b));
+        let fields = if self.measures_written == 0 {
+            0
+        } else {
+            product(&[self.samples, 1 + 4 * self.joints]).saturating_add(product(&[
+                4,
+                self.points,
+                self.measures_written,
+                self.samples,
+            ]))
+        };
+        let disk = fields
+            .saturating_add(product(&[self.files(), 256]))
+            .saturating_add(product(&[self.pictures, PNG_BYTES]))
+            .saturating_add(product(&[8192, self.points]))
+            .saturating_add(1 << 16);
+        Needs {
+            memory,
+            disk,
+            open_files: self.files(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

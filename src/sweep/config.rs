@@ -23,7 +23,7 @@ use crate::util::{numbers, InputError};
 use super::budget::SweepSize;
 
 /// Cells per axis: one count for every free joint, or one per free joint.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum GridCounts {
     One(usize),

@@ -64,7 +64,7 @@ impl FieldSelection {
         (0..MEASURES.len()).filter(|&m| self.wants(m)).count()
     }
 
-    fn wants(&self, m: usize) -> bool {
+    pub fn wants(&self, m: usize) -> bool {
         match self {
             FieldSelection::All => true,
             FieldSelection::None => false,
@@ -81,7 +81,7 @@ impl FieldSelection {
 
 /// An `.npy` file written in bulk: npyz's header for the dtype and shape, then the values as little-endian
 /// bytes, a whole chunk of a field per write (no per-element call, no buffer copy for the measures).
-struct NpyOut<T> {
+pub(super) struct NpyOut<T> {
     file: File,
     path: PathBuf,
     expected: u64,
@@ -90,11 +90,11 @@ struct NpyOut<T> {
 }
 
 /// The plain values `.npy` files are written from, and their little-endian bytes.
-trait Plain: npyz::AutoSerialize + bytemuck::Pod {}
+pub(super) trait Plain: npyz::AutoSerialize + bytemuck::Pod {}
 impl Plain for f32 {}
 impl Plain for u8 {}
 
-fn npy<T: Plain>(path: &Path, shape: &[u64]) -> anyhow::Result<NpyOut<T>> {
+pub(super) fn npy<T: Plain>(path: &Path, shape: &[u64]) -> anyhow::Result<NpyOut<T>> {
     let mut header = Vec::new();
     {
         // npyz writes the header on begin; nothing else reaches `header` (dropping the writer flushes nothing)
@@ -120,7 +120,7 @@ fn npy<T: Plain>(path: &Path, shape: &[u64]) -> anyhow::Result<NpyOut<T>> {
 }
 
 impl<T: Plain> NpyOut<T> {
-    fn write(&mut self, values: &[T]) -> anyhow::Result<()> {
+    pub(super) fn write(&mut self, values: &[T]) -> anyhow::Result<()> {
         self.written += values.len() as u64;
         let res = if cfg!(target_endian = "little") {
             self.file.write_all(bytemuck::cast_slice(values))
@@ -134,7 +134,7 @@ impl<T: Plain> NpyOut<T> {
         res.with_context(|| format!("cannot write {}", self.path.display()))
     }
 
-    fn finish(self) -> anyhow::Result<()> {
+    pub(super) fn finish(self) -> anyhow::Result<()> {
         anyhow::ensure!(
             self.written == self.expected,
             "{}: the shape has {} item(s), but {} were written",

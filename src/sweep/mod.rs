@@ -19,6 +19,7 @@ pub mod config;
 mod device;
 pub mod exact;
 pub mod fields;
+pub mod manifold;
 pub mod reduce;
 pub mod reference;
 pub mod shard;

@@ -1,0 +1,388 @@
+//! The f64 twin of a manifold sweep's per-sample work (`crate::spec::manifold` says what a sweep computes; the
+//! WGSL kernel ports the functions here, and this is where they are defined):
+//!
+//! - **Task error** ([`task_error`]): e = x_d − x(q) for the position task (m = 3), stacked with
+//!   e_R = ½ vee(R_d Rᵀ − R R_dᵀ) for the pose task (m = 6; R the tip frame's world rotation, vee the vector of a
+//!   skew matrix, vee([w]ₓ) = w). With R_d Rᵀ = Rot(u, θ), e_R = sin θ · u: zero exactly where R = R_d within a
+//!   half turn, and to first order the rotation the tip's angular velocity ω = J_ω q̇ has to make, so the angular
+//!   rows of J are its Jacobian. The rotation residual is θ = atan2(‖e_R‖, (tr(R_d Rᵀ) − 1)/2).
+//! - **Newton step** ([`newton_step`]): on the solved joints S only, q_S ← q_S + J_Sᵀ (J_S J_Sᵀ + λ² I)⁻¹ e(q),
+//!   J_S the task Jacobian's columns of S (m × |S|; |S| = m when the free joints are n − m of them, more when
+//!   fewer are free: the same step, minimum-norm). J_S J_Sᵀ + λ² I is symmetric positive definite for λ > 0 and is
+//!   solved by Cholesky; the free joints stay where the grid put them.
+//! - **Solve** ([`solve`]): exactly `iterations` steps from the start (no early exit, as on the GPU), then the
+//!   residual at the end.
+//! - **In 𝒜** ([`classify`]): ‖x_d − x(q)‖ ≤ tol_pos, θ ≤ tol_rot (pose task), every joint within its limits
+//!   (closed intervals; ±∞ where unlimited), and the measures defined: J⁺, J̄ exist (σ_min(J)/σ_max(J) ≥
+//!   [`crate::cpu::SINGULAR_RATIO`], `crate::cpu::inverse`) and H is positive definite (Cholesky). Otherwise the
+//!   first failing test names the [`Outcome`]. In f64, J_S J_Sᵀ + λ² I is never singular.
+//! - **Measures** ([`measures`]): per force point, in the order of [`crate::spec::MEASURES`], ψ⁺ = σ_max(J⁺ᵀ J_Fᵀ),
+//!   ψ̄ = σ_max(J̄ᵀ J_Fᵀ), ψ_F⁺ = ‖J⁺ᵀ J_Fᵀ F̃₀‖, ψ̄_F = ‖J̄ᵀ J_Fᵀ F̃₀‖ and s = σ_max(J H⁻¹ J_Fᵀ), computed with the
+//!   functions of [`crate::cpu::measures::evaluate_arm`] (so they are its numbers). For the pose task J and J#
+//!   are those of the 6-row task, and ψ, ψ_F, s are of the **translational 3×3 block** (the first three rows of
+//!   J#ᵀ J_Fᵀ and J H⁻¹ J_Fᵀ: forces to forces, forces to linear accelerations; `shared/spatial.md`), as `eval`
+//!   reports them.
+//! - **Refine** ([`refine`]): from a sample's q, the free joints fixed, Newton steps on the solved joints with a
+//!   small damping ([`REFINE_DAMPING`]) until ‖e‖ ≤ [`REFINE_TOL`], then the measures again in f64.
+
+use glam::{DMat3, DVec3};
+use nalgebra::DMatrix;
+
+use super::arm::{Arm, Task};
+use super::inverse::{generalized, sigma_max, Inverse};
+use super::measures::{dynamic_map, static_map};
+use super::rigid;
+use super::AlgoError;
+use crate::model::chain::{ChainPoint, JointKind};
+
+/// ‖e‖ to which [`refine`] solves.
+pub const REFINE_TOL: f64 = 1e-10;
+/// λ of [`refine`]'s steps (small: near 𝒜 they are Gauss–Newton steps, quadratically convergent).
+pub const REFINE_DAMPING: f64 = 1e-9;
+/// The most steps of [`refine`] and [`project`].
+pub const MAX_STEPS: usize = 500;
+
+/// The held tip: its position and, for the pose task, its world rotation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Target {
+    pub pos: DVec3,
+    pub rot: Option<DMat3>,
+}
+
+/// One manifold problem as the twin reads it (what [`crate::spec::manifold::ManifoldSpec`] holds, by reference).
+#[derive(Debug, Clone, Copy)]
+pub struct Problem<'a> {
+    pub arm: &'a Arm,
+    pub target: Target,
+    /// The joints Newton's method moves (ascending).
+    pub solved: &'a [usize],
+    /// Per joint [lower, upper].
+    pub limits: &'a [[f64; 2]],
+    pub points: &'a [ChainPoint],
+    /// F̃₀ (unit, world).
+    pub force_dir: DVec3,
+    pub iterations: u32,
+    pub damping: f64,
+    pub tol_pos: f64,
+    pub tol_rot: f64,
+}
+
+/// How far a configuration is from the target: ‖x_d − x‖ (m), θ of R_d Rᵀ (rad; 0 for the position task) and
+/// ‖e‖ (the stacked error's norm).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Residual {
+    pub pos: f64,
+    pub rot: f64,
+    pub norm: f64,
+}
+
+/// What a sample came to.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// In 𝒜: the five measures per force point.
+    Valid(Vec<[f64; 5]>),
+    NotConverged,
+    OutsideLimits,
+    Singular,
+}
+
+/// The tip frame's world position and rotation at the frames `fr`.
+fn tip_frame(arm: &Arm, fr: &rigid::Frames) -> (DVec3, DMat3) {
+    let last = arm.n() - 1;
+    let p = arm.chain.tip_point();
+    (fr.world(p), fr.rot[last] * arm.chain.tip_placement.matrix3)
+}
+
+/// The task error e (m entries) at the frames `fr`, and the residual.
+pub fn task_error(arm: &Arm, target: &Target, fr: &rigid::Frames) -> ([f64; 6], Residual) {
+    let (x, r) = tip_frame(arm, fr);
+    let dp = target.pos - x;
+    let mut e = [dp.x, dp.y, dp.z, 0.0, 0.0, 0.0];
+    let mut rot = 0.0;
+    if let (Task::Pose, Some(rd)) = (arm.task, target.rot) {
+        let a = rd * r.transpose();
+        // a.col(c)[r] is the entry (r, c); ½ vee(A − Aᵀ)
+        let w = 0.5
+            * DVec3::new(
+                a.col(1)[2] - a.col(2)[1],
+                a.col(2)[0] - a.col(0)[2],
+                a.col(0)[1] - a.col(1)[0],
+            );
+        e[3..].copy_from_slice(&w.to_array());
+        let cos = 0.5 * (a.col(0)[0] + a.col(1)[1] + a.col(2)[2] - 1.0);
+        rot = w.length().atan2(cos);
+    }
+    let norm = e.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let res = Residual {
+        pos: dp.length(),
+        rot,
+        norm,
+    };
+    (e, res)
+}
+
+/// Column `j` of the task Jacobian (m entries) of the tip `x` at the frames `fr`.
+fn task_column(arm: &Arm, fr: &rigid::Frames, x: DVec3, j: usize) -> [f64; 6] {
+    let a = fr.axis[j];
+    let (lin, ang) = match arm.chain.joints[j].kind {
+        JointKind::Revolute => (a.cross(x - fr.pos[j]), a),
+        JointKind::Prismatic => (a, DVec3::ZERO),
+    };
+    [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z]
+}
+
+/// Solves the m×m symmetric positive definite system `a y = b` in place (Cholesky); false where it is not.
+fn spd_solve(a: &mut [[f64; 6]; 6], b: &mut [f64; 6], m: usize) -> bool {
+    // the lower triangle becomes L (column by column), L Lᵀ = a
+    for i in 0..m {
+        let mut d = a[i][i];
+        for k in 0..i {
+            d -= a[i][k] * a[i][k];
+        }
+        if d <= 0.0 || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        a[i][i] = d;
+        for r in i + 1..m {
+            let mut s = a[r][i];
+            for k in 0..i {
+                s -= a[r][k] * a[i][k];
+            }
+            a[r][i] = s / d;
+        }
+    }
+    for i in 0..m {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= a[i][k] * b[k];
+        }
+        b[i] = s / a[i][i];
+    }
+    for i in (0..m).rev() {
+        let mut s = b[i];
+        for k in i + 1..m {
+            s -= a[k][i] * b[k];
+        }
+        b[i] = s / a[i][i];
+    }
+    true
+}
+
+/// One damped least-squares step on the joints `solved` with damping `lambda`; returns the residual before it
+/// (and leaves q unchanged where the step is not finite).
+pub fn newton_step(
+    arm: &Arm,
+    target: &Target,
+    solved: &[usize],
+    lambda: f64,
+    q: &mut [f64],
+) -> Residual {
+    let fr = arm.frames(q);
+    let (mut e, res) = task_error(arm, target, &fr);
+    let m = arm.task.m();
+    let x = tip_frame(arm, &fr).0;
+    let cols: Vec<[f64; 6]> = solved
+        .iter()
+        .map(|&j| task_column(arm, &fr, x, j))
+        .collect();
+    let mut a = [[0.0; 6]; 6];
+    for (r, row) in a.iter_mut().enumerate().take(m) {
+        for (c, v) in row.iter_mut().enumerate().take(r + 1) {
+            *v = cols.iter().map(|col| col[r] * col[c]).sum::<f64>();
+        }
+        row[r] += lambda * lambda;
+    }
+    if !spd_solve(&mut a, &mut e, m) {
+        return res;
+    }
+    for (&j, col) in solved.iter().zip(&cols) {
+        let dq: f64 = (0..m).map(|r| col[r] * e[r]).sum();
+        if dq.is_finite() {
+            q[j] += dq;
+        }
+    }
+    res
+}
+
+/// The residual of `q`.
+pub fn residual(arm: &Arm, target: &Target, q: &[f64]) -> Residual {
+    task_error(arm, target, &arm.frames(q)).1
+}
+
+/// Newton's method of a sweep: exactly `p.iterations` steps from `q`, then the residual where it ended.
+pub fn solve(p: &Problem, q: &mut [f64]) -> Residual {
+    for _ in 0..p.iterations {
+        newton_step(p.arm, &p.target, p.solved, p.damping, q);
+    }
+    residual(p.arm, &p.target, q)
+}
+
+/// Steps on `solved` with damping `lambda` until ‖e‖ ≤ `tol` (at most [`MAX_STEPS`]); the residual at the end.
+pub fn converge(
+    arm: &Arm,
+    target: &Target,
+    solved: &[usize],
+    lambda: f64,
+    tol: f64,
+    q: &mut [f64],
+) -> Residual {
+    for _ in 0..MAX_STEPS {
+        let r = newton_step(arm, target, solved, lambda, q);
+        if r.norm <= tol || !r.norm.is_finite() {
+            return residual(arm, target, q);
+        }
+    }
+    residual(arm, target, q)
+}
+
+/// Whether every joint lies within its limits.
+pub fn within_limits(limits: &[[f64; 2]], q: &[f64]) -> bool {
+    q.iter().zip(limits).all(|(&v, l)| v >= l[0] && v <= l[1])
+}
+
+/// The rows `0..3` of a matrix: the translational block.
+fn translational(m: &DMatrix<f64>) -> DMatrix<f64> {
+    m.rows(0, 3).into_owned()
+}
+
+/// The five measures at `q` for every force point (see the module's documentation); an error where J# or H⁻¹
+/// is undefined.
+pub fn measures(
+    arm: &Arm,
+    q: &[f64],
+    points: &[ChainPoint],
+    dir: DVec3,
+) -> Result<Vec<[f64; 5]>, AlgoError> {
+    let j = arm.jacobian(q);
+    let h = arm.inertia(q);
+    let jp = generalized(&Inverse::Pinv, &j, &h)?;
+    let jb = generalized(&Inverse::Dyn, &j, &h)?;
+    let dir = nalgebra::DVector::from_column_slice(&dir.to_array());
+    points
+        .iter()
+        .map(|&at| {
+            let jf = arm.point_jacobian(q, at);
+            let sp = translational(&static_map(&jp, &jf));
+            let sb = translational(&static_map(&jb, &jf));
+            let dm = translational(&dynamic_map(&j, &h, &jf)?);
+            Ok([
+                sigma_max(&sp),
+                sigma_max(&sb),
+                (&sp * &dir).norm(),
+                (&sb * &dir).norm(),
+                sigma_max(&dm),
+            ])
+        })
+        .collect()
+}
+
+/// Whether `q` (where Newton's method ended, with residual `r`) lies in 𝒜, and its measures there.
+pub fn classify(p: &Problem, q: &[f64], r: Residual) -> Outcome {
+    let pose = p.arm.task == Task::Pose;
+    if !(r.pos <= p.tol_pos) || (pose && !(r.rot <= p.tol_rot)) {
+        return Outcome::NotConverged;
+    }
+    if !within_limits(p.limits, q) {
+        return Outcome::OutsideLimits;
+    }
+    match measures(p.arm, q, p.points, p.force_dir) {
+        Ok(v) if v.iter().flatten().all(|x| x.is_finite()) => Outcome::Valid(v),
+        _ => Outcome::Singular,
+    }
+}
+
+/// One sample: Newton's method from `start`, then the test of 𝒜. Returns the outcome and where it ended.
+pub fn sample(p: &Problem, start: &[f64]) -> (Outcome, Vec<f64>) {
+    let mut q = start.to_vec();
+    let r = solve(p, &mut q);
+    (classify(p, &q, r), q)
+}
+
+/// A sample's configuration solved to [`REFINE_TOL`] in f64 ([`refine`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Refined {
+    pub q: Vec<f64>,
+    pub residual: Residual,
+    /// The measures at `q` (an error where they are undefined there).
+    pub values: Result<Vec<[f64; 5]>, AlgoError>,
+}
+
+impl Refined {
+    /// Whether the refinement reached [`REFINE_TOL`].
+    pub fn converged(&self) -> bool {
+        self.residual.norm <= REFINE_TOL
+    }
+}
+
+/// From `q`, the free joints fixed, Newton steps on the solved joints to ‖e‖ ≤ [`REFINE_TOL`], then the
+/// measures in f64.
+pub fn refine(p: &Problem, q: &[f64]) -> Refined {
+    let mut q = q.to_vec();
+    let residual = converge(
+        p.arm,
+        &p.target,
+        p.solved,
+        REFINE_DAMPING,
+        REFINE_TOL,
+        &mut q,
+    );
+    let values = measures(p.arm, &q, p.points, p.force_dir);
+    Refined {
+        q,
+        residual,
+        values,
+    }
+}
+
+/// Projects `q0` onto 𝒜 moving every joint (damped least squares with λ = [`crate::cpu::ik::DLS_DAMPING`], then
+/// [`refine`]'s steps), to ‖e‖ ≤ [`REFINE_TOL`]; `None` where it does not get there.
+pub fn project(arm: &Arm, target: &Target, q0: &[f64]) -> Option<Vec<f64>> {
+    let all: Vec<usize> = (0..arm.n()).collect();
+    let mut q = q0.to_vec();
+    converge(arm, target, &all, super::ik::DLS_DAMPING, 1e-6, &mut q);
+    let r = converge(arm, target, &all, REFINE_DAMPING, REFINE_TOL, &mut q);
+    (r.norm <= REFINE_TOL).then_some(q)
+}
+
+/// σ_min of the columns `cols` of `j` (m × |cols|, |cols| ≥ m).
+fn sigma_min_of(j: &DMatrix<f64>, cols: &[usize]) -> f64 {
+    let sub = j.select_columns(cols);
+    sub.singular_values().min()
+}
+
+/// The m-subset of the joints whose columns of `j` (m×n) are best conditioned: the largest σ_min (ties: the
+/// first in lexicographic order).
+pub fn best_conditioned_columns(j: &DMatrix<f64>) -> Vec<usize> {
+    let (m, n) = (j.nrows(), j.ncols());
+    let mut subset: Vec<usize> = (0..m).collect();
+    let mut best = (sigma_min_of(j, &subset), subset.clone());
+    loop {
+        // the next m-subset in lexicographic order
+        let Some(i) = (0..m).rev().find(|&i| subset[i] < n - m + i) else {
+            return best.1;
+        };
+        subset[i] += 1;
+        for k in i + 1..m {
+            subset[k] = subset[k - 1] + 1;
+        }
+        let s = sigma_min_of(j, &subset);
+        if s > best.0 {
+            best = (s, subset.clone());
+        }
+    }
+}
+
+/// The radical inverse of `index` in `base` (the Halton sequence's coordinate), in [0, 1).
+pub fn halton(mut index: u64, base: u64) -> f64 {
+    let (mut f, mut r) = (1.0, 0.0);
+    while index > 0 {
+        f /= base as f64;
+        r += f * (index % base) as f64;
+        index /= base;
+    }
+    r
+}
+
+/// The first primes, one Halton base per solved joint (at most 16 joints).
+pub const PRIMES: [u64; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
