@@ -249,6 +249,97 @@ fn cases() -> Vec<Case> {
                 "no cell of the grid lies in the redundant space",
             ],
         ),
+        // spatial sweeps (URDF arms over the self-motion manifold)
+        case(
+            "urdf target of two numbers",
+            "sweep --cpu --arm panda --at panda_link4:0,0,0 --target 0.4,0.1 --out OUT",
+            &["--target 0.4,0.1", "expected 3 values"],
+        ),
+        case(
+            "urdf target missing",
+            "sweep --cpu --arm panda --at panda_link4:0,0,0 --out OUT",
+            &["--target", "required"],
+        ),
+        case(
+            "urdf target and pose",
+            "sweep --cpu --arm panda --at panda_link4:0,0,0 --target 0.4,0.1,0.5 --target-pose 0.4,0.1,0.5,0,0,0,1 --out OUT",
+            &["--target-pose 0.4,0.1,0.5,0,0,0,1", "not both"],
+        ),
+        case(
+            "urdf zero quaternion",
+            "sweep --cpu --arm panda --at panda_link4:0,0,0 --target-pose 0.4,0.1,0.5,0,0,0,0 --out OUT",
+            &["--target-pose 0.4,0.1,0.5,0,0,0,0", "non-zero"],
+        ),
+        case(
+            "urdf unknown link",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link99:0,0,0 --out OUT",
+            &["--at panda_link99:0,0,0", "no link"],
+        ),
+        case(
+            "urdf unknown free joint",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --free panda_joint9 --out OUT",
+            &["--free panda_joint9", "no moving joint"],
+        ),
+        case(
+            "urdf free joint twice",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --free panda_joint1,panda_joint1 --out OUT",
+            &["--free panda_joint1,panda_joint1", "named twice"],
+        ),
+        case(
+            "urdf too many free joints",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --free panda_joint1,panda_joint2,panda_joint3,panda_joint5,panda_joint6 --out OUT",
+            &["--free panda_joint1,panda_joint2,panda_joint3,panda_joint5,panda_joint6", "at most n − m = 4"],
+        ),
+        case(
+            "urdf grid counts",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --grid 4,4 --out OUT",
+            &["--grid 4,4", "give one count or 4"],
+        ),
+        case(
+            "urdf grid in memory",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --grid 1000 --out OUT",
+            &["--grid 1000", "in memory", "available"],
+        ),
+        case(
+            "urdf seeds on this disk",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --seeds 65536 --out OUT",
+            &["--seeds 65536", "would write", "free there"],
+        ),
+        case(
+            "urdf seeds 0",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --seeds 0 --out OUT",
+            &["--seeds 0", "give 1 to"],
+        ),
+        case(
+            "urdf limits",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --limits maybe --out OUT",
+            &["--limits maybe", "urdf or none"],
+        ),
+        case(
+            "urdf force direction",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --force-dir 0,0,0 --out OUT",
+            &["--force-dir 0,0,0", "non-zero"],
+        ),
+        case(
+            "urdf body 0",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --body 0 --out OUT",
+            &["--body 0", "points per link"],
+        ),
+        case(
+            "urdf range",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --range 0,1 --out OUT",
+            &["--range", "planar arms only"],
+        ),
+        case(
+            "urdf target out of reach",
+            "sweep --cpu --arm panda --target 5,5,5 --at panda_link4:0,0,0 --out OUT",
+            &["--target 5,5,5", "𝒜 is empty"],
+        ),
+        case(
+            "planar free joints",
+            "sweep --cpu --target 0,2.2 --at 2:1.0 --free q1 --out OUT",
+            &["--free", "only for URDF arms"],
+        ),
         // messages and conventions
         case(
             "negative link read as a value",

@@ -541,14 +541,13 @@ impl ManifoldConfig {
         }
     }
 
-    /// The input named when the sweep would not fit: the grid (its counts), or the seeds when they are more.
+    /// The input named when the sweep would not fit: `seeds` where they were given and the grid was not, else
+    /// the grid (as given, or its default counts).
     fn size_input(&self, grid: &str, seeds: usize) -> (&'static str, String) {
-        match self.seeds {
-            Some(s) if self.grid.is_none() => ("seeds", s.to_string()),
-            _ => {
-                let _ = seeds;
-                ("grid", grid.to_string())
-            }
+        match (&self.grid, self.seeds) {
+            (Some(g), _) => ("grid", g.text()),
+            (None, Some(_)) => ("seeds", seeds.to_string()),
+            (None, None) => ("grid", grid.to_string()),
         }
     }
 }
