@@ -446,36 +446,49 @@ fn bad_urdf_input_is_one_line_naming_the_file_the_element_and_the_value() {
     assert_eq!(code, 0, "{err}");
 }
 
+/// Monte Carlo studies stay planar and refuse a URDF arm in one line; `sweep` takes one (the self-motion
+/// manifold, `tests/manifold_sweeps.rs`) and refuses a planar arm's target and force point for it, naming the flag.
 #[test]
-fn the_gpu_paths_refuse_a_urdf_arm_in_one_line() {
+fn montecarlo_refuses_a_urdf_arm_and_sweep_reads_its_inputs_as_spatial() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x");
     let out = out.to_str().unwrap();
     let study = write(tmp.path(), "study.toml", "arm = \"panda\"\n");
-    for args in [
-        vec![
-            "sweep", "--arm", "panda", "--target", "0,2", "--at", "2:1", "--out", out,
-        ],
-        vec![
-            "sweep",
-            "--arm",
-            "robots/panda.urdf",
-            "--target",
-            "0,2",
-            "--at",
-            "2:1",
-            "--out",
-            out,
-        ],
-        vec!["montecarlo", "--config", &study, "--out", out],
+    let (code, _, err) = run(&["montecarlo", "--config", &study, "--out", out]);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("the GPU kernels are planar (issue 12)") && err.contains("eval and simulate"),
+        "{err}"
+    );
+    for (args, says) in [
+        (
+            vec![
+                "sweep", "--arm", "panda", "--target", "0,2", "--at", "2:1", "--out", out,
+            ],
+            "--target 0,2: expected 3 values, got 2",
+        ),
+        (
+            vec![
+                "sweep",
+                "--arm",
+                "robots/panda.urdf",
+                "--tip",
+                "panda_hand",
+                "--target",
+                "0.4,0.1,0.5",
+                "--at",
+                "2:1",
+                "--out",
+                out,
+            ],
+            "--at 2:1: no link \"2\" in panda",
+        ),
     ] {
         let (code, _, err) = run(&args);
         assert_eq!(code, 1, "{args:?}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
-        assert!(
-            err.contains("the GPU kernels are planar (issue 12)")
-                && err.contains("eval and simulate"),
-            "{err}"
-        );
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!std::path::Path::new(out).exists());
     }
 }

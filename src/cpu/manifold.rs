@@ -386,3 +386,140 @@ pub fn halton(mut index: u64, base: u64) -> f64 {
 
 /// The first primes, one Halton base per solved joint (at most 16 joints).
 pub const PRIMES: [u64; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::urdf::UrdfArm;
+
+    fn panda(task: Task) -> Arm {
+        Arm {
+            chain: UrdfArm::from_spec("panda", None).unwrap().chain,
+            task,
+        }
+    }
+
+    const Q: [f64; 7] = [0.3, -0.5, 0.4, -2.0, 0.2, 1.4, 0.6];
+
+    /// The Newton step's columns are −∂e/∂q_j (central differences), for the position rows and, near R = R_d,
+    /// for the rotation rows of the pose error.
+    #[test]
+    fn task_columns_are_minus_the_derivative_of_the_task_error() {
+        let arm = panda(Task::Pose);
+        let mut q_target = Q;
+        q_target[2] += 1e-3;
+        let target = Target {
+            pos: DVec3::from_array(arm.tip(&q_target).as_slice().try_into().unwrap()),
+            rot: Some(arm.tip_rotation(&q_target)),
+        };
+        let fr = arm.frames(&Q);
+        let x = tip_frame(&arm, &fr).0;
+        for j in 0..7 {
+            let col = task_column(&arm, &fr, x, j);
+            let h = 1e-6;
+            let (mut a, mut b) = (Q, Q);
+            a[j] += h;
+            b[j] -= h;
+            let ea = task_error(&arm, &target, &arm.frames(&a)).0;
+            let eb = task_error(&arm, &target, &arm.frames(&b)).0;
+            for r in 0..6 {
+                let d = -(ea[r] - eb[r]) / (2.0 * h);
+                // the rotation rows hold to first order in the residual rotation (10⁻³ rad here)
+                let tol = if r < 3 { 1e-8 } else { 2e-3 };
+                assert!(
+                    (d - col[r]).abs() <= tol,
+                    "joint {j} row {r}: {d} vs {}",
+                    col[r]
+                );
+            }
+        }
+    }
+
+    /// The rotation residual is the angle of R_d Rᵀ and e_R = sin θ · u.
+    #[test]
+    fn the_rotation_error_is_sine_times_the_axis() {
+        let arm = panda(Task::Pose);
+        let fr = arm.frames(&Q);
+        let r = tip_frame(&arm, &fr).1;
+        let u = DVec3::new(1.0, -2.0, 0.5).normalize();
+        let theta = 0.7;
+        let target = Target {
+            pos: tip_frame(&arm, &fr).0,
+            rot: Some(DMat3::from_axis_angle(u, theta) * r),
+        };
+        let (e, res) = task_error(&arm, &target, &fr);
+        assert!((res.rot - theta).abs() < 1e-12);
+        let w = DVec3::new(e[3], e[4], e[5]);
+        assert!((w - u * theta.sin()).length() < 1e-12, "{w}");
+        assert!(res.pos < 1e-15);
+    }
+
+    /// The in-place Cholesky solve agrees with nalgebra's.
+    #[test]
+    fn spd_solve_agrees_with_nalgebra() {
+        let m = 5;
+        let b = DMatrix::from_fn(m, m, |r, c| ((r * 7 + c * 3) % 5) as f64 - 2.0);
+        let a = &b * b.transpose() + DMatrix::identity(m, m) * 0.1;
+        let rhs = nalgebra::DVector::from_fn(m, |r, _| r as f64 + 1.0);
+        let want = a.clone().cholesky().unwrap().solve(&rhs);
+        let mut aa = [[0.0; 6]; 6];
+        let mut bb = [0.0; 6];
+        for r in 0..m {
+            for c in 0..=r {
+                aa[r][c] = a[(r, c)];
+            }
+            bb[r] = rhs[r];
+        }
+        assert!(spd_solve(&mut aa, &mut bb, m));
+        for r in 0..m {
+            assert!((bb[r] - want[r]).abs() < 1e-12);
+        }
+    }
+
+    /// Newton's method from the target's own configuration with the free joints moved a little converges to
+    /// the tolerance in its fixed steps, and a refinement then reaches 10⁻¹⁰.
+    #[test]
+    fn newton_converges_and_refine_reaches_its_tolerance() {
+        let arm = panda(Task::Position);
+        let target = Target {
+            pos: DVec3::from_array(arm.tip(&Q).as_slice().try_into().unwrap()),
+            rot: None,
+        };
+        let solved = [1, 2, 3];
+        let limits = vec![[f64::NEG_INFINITY, f64::INFINITY]; 7];
+        let p = Problem {
+            arm: &arm,
+            target,
+            solved: &solved,
+            limits: &limits,
+            points: &[],
+            force_dir: DVec3::X,
+            iterations: 40,
+            damping: 1e-3,
+            tol_pos: 1e-5,
+            tol_rot: 1e-4,
+        };
+        let mut q = Q.to_vec();
+        q[0] += 0.1;
+        q[5] -= 0.1;
+        let start = q.clone();
+        let r = solve(&p, &mut q);
+        assert!(r.pos <= 1e-5, "{r:?}");
+        assert_eq!(
+            (q[0], q[4], q[5], q[6]),
+            (start[0], start[4], start[5], start[6])
+        );
+        let refined = refine(&p, &q);
+        assert!(refined.converged() && refined.residual.norm <= REFINE_TOL);
+    }
+
+    /// The best conditioned m columns by exhaustive comparison, and the Halton sequence's first values.
+    #[test]
+    fn best_columns_and_halton() {
+        let j = DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 1.0, 0.1, 0.0, 0.01, 1.0, 1.0]);
+        assert_eq!(best_conditioned_columns(&j), vec![0, 3]);
+        let h: Vec<f64> = (1..5).map(|k| halton(k, 2)).collect();
+        assert_eq!(h, vec![0.5, 0.25, 0.75, 0.125]);
+        assert!((halton(1, 3) - 1.0 / 3.0).abs() < 1e-15);
+    }
+}

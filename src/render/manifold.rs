@@ -202,7 +202,7 @@ pub fn profile_figure(p: &Profile) -> Option<Canvas> {
     }
     let (mx, my) = r.to_px(p.marker.0, p.marker.1);
     c.cross(mx, my, 7.0, [255, 255, 255], BLACK);
-    draw_axes(&mut c, &r, &p.xlabel, &p.ylabel, true);
+    draw_axes(&mut c, &r, &p.xlabel, &p.ylabel, false);
     c.footnote(&p.note);
     Some(c)
 }
