@@ -16,7 +16,18 @@ use forcesweep::sweep::manifold::summary::ManifoldSummary;
 use glam::{DQuat, DVec3};
 use rand::{Rng, SeedableRng};
 
-const READY: [f64; 7] = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398];
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+
+/// The Panda's ready configuration.
+const READY: [f64; 7] = [
+    0.0,
+    -FRAC_PI_4,
+    0.0,
+    -3.0 * FRAC_PI_4,
+    0.0,
+    FRAC_PI_2,
+    FRAC_PI_4,
+];
 
 fn panda(task: Task) -> Arm {
     Arm {

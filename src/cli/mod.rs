@@ -32,7 +32,7 @@ pub enum Command {
     /// The measures at one configuration (f64 reference path).
     Eval(eval::Eval),
     /// ψ, ψ_F and s over a grid of the redundant space (GPU, or --cpu).
-    Sweep(sweep::Sweep),
+    Sweep(Box<sweep::Sweep>),
     /// Closed-loop runs of the eq. 33 controller under external forces (f64 reference path).
     Simulate(simulate::Simulate),
     /// Monte Carlo force studies: paired rollouts without and with optimisation (GPU, or --cpu).

@@ -280,7 +280,9 @@ pub fn measures(
 /// Whether `q` (where Newton's method ended, with residual `r`) lies in 𝒜, and its measures there.
 pub fn classify(p: &Problem, q: &[f64], r: Residual) -> Outcome {
     let pose = p.arm.task == Task::Pose;
-    if !(r.pos <= p.tol_pos) || (pose && !(r.rot <= p.tol_rot)) {
+    // NaN residuals (a diverged solve) are not converged
+    let within = |v: f64, tol: f64| v <= tol;
+    if !within(r.pos, p.tol_pos) || (pose && !within(r.rot, p.tol_rot)) {
         return Outcome::NotConverged;
     }
     if !within_limits(p.limits, q) {

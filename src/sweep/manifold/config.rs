@@ -21,6 +21,9 @@ use crate::sweep::FieldSelection;
 use crate::util::budget::product;
 use crate::util::InputError;
 
+/// A rotation matrix by rows.
+type Rows = [[f64; 3]; 3];
+
 /// Most seeds per cell.
 pub const MAX_SEEDS: usize = 1 << 16;
 /// Most points per link of `--body`.
@@ -240,7 +243,7 @@ impl ManifoldConfig {
     }
 
     /// The arm with its task, and the held target (position, rotation).
-    fn arm_and_target(&self) -> anyhow::Result<(String, Arm, [f64; 3], Option<[[f64; 3]; 3]>)> {
+    fn arm_and_target(&self) -> anyhow::Result<(String, Arm, [f64; 3], Option<Rows>)> {
         let arm_spec = self
             .arm
             .clone()

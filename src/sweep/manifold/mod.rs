@@ -75,7 +75,7 @@ impl Stat {
         self.sum.add(v);
         self.valid += 1;
         let c = &mut self.cell_min[cell];
-        if !(*c <= v) {
+        if c.is_nan() || *c > v {
             *c = v;
         }
     }
@@ -222,7 +222,7 @@ pub fn min_projection(spec: &ManifoldSpec, cell_min: &[f32], a: usize, b: usize)
         }
         let idx = spec.unravel(cell as u64);
         let o = &mut out[idx[a] * nb + idx[b]];
-        if !(*o <= v) {
+        if o.is_nan() || *o > v {
             *o = v;
         }
     }
