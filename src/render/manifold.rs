@@ -124,6 +124,23 @@ fn finite_runs(y: &[f64]) -> Vec<std::ops::Range<usize>> {
     runs
 }
 
+/// Grey bands where no seed of a grid value is in 𝒜.
+fn grey_bands(c: &mut Canvas, r: &PlotRect, p: &Profile) {
+    let (x0, x1) = (p.x[0], *p.x.last().unwrap());
+    let half = if p.x.len() > 1 {
+        (x1 - x0) / (p.x.len() - 1) as f64 / 2.0
+    } else {
+        0.5
+    };
+    for (i, v) in p.least.iter().enumerate() {
+        if !v.is_finite() {
+            let (a, _) = r.to_px(p.x[i] - half, r.y_range.1);
+            let (b, _) = r.to_px(p.x[i] + half, r.y_range.1);
+            c.rect(a, r.y, (b - a).max(1.0), r.h as f32, LIGHT_GREY);
+        }
+    }
+}
+
 /// The measure against the free joint; `None` where no sample is in 𝒜.
 pub fn profile_figure(p: &Profile) -> Option<Canvas> {
     let (lo, hi) = p
@@ -164,19 +181,7 @@ pub fn profile_figure(p: &Profile) -> Option<Canvas> {
         HAlign::Center,
         VAlign::Middle,
     );
-    // grey bands where no seed of a grid value is in 𝒜
-    let half = if p.x.len() > 1 {
-        (x1 - x0) / (p.x.len() - 1) as f64 / 2.0
-    } else {
-        0.5
-    };
-    for (i, v) in p.least.iter().enumerate() {
-        if !v.is_finite() {
-            let (a, _) = r.to_px(p.x[i] - half, r.y_range.1);
-            let (b, _) = r.to_px(p.x[i] + half, r.y_range.1);
-            c.rect(a, r.y, (b - a).max(1.0), r.h as f32, LIGHT_GREY);
-        }
-    }
+    grey_bands(&mut c, &r, p);
     for &(a, b) in &p.samples {
         let (px, py) = r.to_px(a, b);
         c.circle(px, py, 1.6, Some(GREY), None);

@@ -171,6 +171,13 @@ fn body_points(arm: &Arm, k: usize) -> Vec<(ChainPoint, String)> {
     out
 }
 
+/// The names of joints `js`.
+fn joint_names(arm: &Arm, js: &[usize]) -> Vec<String> {
+    js.iter()
+        .map(|&j| arm.chain.joints[j].name.clone())
+        .collect()
+}
+
 /// The grid's axes as recorded, with their joints' names.
 fn axis_records(arm: &Arm, free: &[usize], axes: &[crate::cpu::ik::Axis]) -> Vec<AxisRecord> {
     free.iter()
@@ -412,15 +419,10 @@ impl ManifoldConfig {
         let axes = coverage::axes(&arm, &limits, &free, &counts);
         let seeds = coverage::seeds(&arm, &limits, &solved, &reference, seed_count);
         let newton = Newton::DEFAULT;
-        let names = |js: &[usize]| -> Vec<String> {
-            js.iter()
-                .map(|&j| arm.chain.joints[j].name.clone())
-                .collect()
-        };
         let coverage = CoverageRecord {
             chosen: chosen.into(),
-            free: names(&free),
-            solved: names(&solved),
+            free: joint_names(&arm, &free),
+            solved: joint_names(&arm, &solved),
             axes: axis_records(&arm, &free, &axes),
             seeds: seeds.clone(),
             seed_rule: coverage::SEED_RULE.into(),
