@@ -335,6 +335,15 @@ fn cases() -> Vec<Case> {
             "sweep --cpu --arm panda --target 5,5,5 --at panda_link4:0,0,0 --out OUT",
             &["--target 5,5,5", "𝒜 is empty"],
         ),
+        with_file(
+            case(
+                "render of a spatial sweep",
+                "render DIR --out OUT",
+                &["a URDF arm's sweep over its self-motion manifold", "sweep --png"],
+            ),
+            "summary.json",
+            "{\"kind\": \"manifold\"}".into(),
+        ),
         case(
             "planar free joints",
             "sweep --cpu --target 0,2.2 --at 2:1.0 --free q1 --out OUT",

@@ -198,6 +198,16 @@ impl SweepSummary {
         let path = dir.join(FILE);
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("{}: not a sweep output (no {FILE})", dir.display()))?;
+        let kind = serde_json::from_str::<serde_json::Value>(&text)
+            .ok()
+            .and_then(|v| v.get("kind").and_then(|k| k.as_str().map(String::from)));
+        if kind.as_deref() == Some("manifold") {
+            anyhow::bail!(
+                "{}: a URDF arm's sweep over its self-motion manifold (planar sweeps only here; its pictures come \
+                 with `sweep --png`)",
+                dir.display()
+            );
+        }
         serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
     }
 
