@@ -33,7 +33,7 @@ pub enum Command {
     /// The measures at one configuration (f64 reference path).
     Eval(eval::Eval),
     /// ψ, ψ_F and s over a grid of the redundant space (GPU, or --cpu).
-    Sweep(sweep::Sweep),
+    Sweep(Box<sweep::Sweep>),
     /// Closed-loop runs of the eq. 33 controller under external forces (f64 reference path).
     Simulate(simulate::Simulate),
     /// Workspace capability maps of a URDF arm: the least s and ψ reachable in every voxel (GPU, or --cpu).

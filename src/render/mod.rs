@@ -11,6 +11,7 @@ pub mod capability;
 pub use crate::colour::colormap;
 pub mod figures;
 pub mod heatmap;
+pub mod manifold;
 pub mod mcfig;
 pub mod plots;
 pub mod simfig;
