@@ -211,4 +211,57 @@ fn pose_samples_hold_the_target() {
     assert!(valid >= 5, "only {valid} samples in 𝒜");
 }
 
-common::test_main!(cpu: [], gpu: [position_samples_hold_the_target, pose_samples_hold_the_target]);
+/// Issue 12's done-when on the GPU: the default coverage of the Panda's position manifold (`sweep --arm panda
+/// --target 0.4,0.1,0.5 --at panda_link4:0,0,0`, 16⁴ cells × 8 seeds) run by the kernel through the driver finds
+/// a least s that (a) agrees with the f64 value at its own argmin, refined onto 𝒜 to 10⁻¹⁰, to f32 accuracy;
+/// (b) is no higher than the f64 twin's on the same coverage (to f32 accuracy); and (c) is no higher than the
+/// least s of a dense f64 search of the same manifold (3000 random configurations within the limits projected
+/// onto it: tests/manifold_sweeps.rs's search).
+fn gpu_minimum_agrees_with_f64_and_beats_a_dense_search() {
+    use forcesweep::sweep::manifold::config::ManifoldConfig;
+    use forcesweep::sweep::manifold::summary::ManifoldSummary;
+    let cfg = ManifoldConfig {
+        arm: Some("panda".into()),
+        target: Some([0.4, 0.1, 0.5]),
+        at: vec!["panda_link4:0,0,0".into()],
+        ..ManifoldConfig::default()
+    };
+    let job = cfg.resolve().expect("resolving the default coverage");
+    let mut gpu_engine =
+        ManifoldKernel::new(gpu(), &job.spec).expect("compiling the manifold kernel");
+    let on_gpu =
+        forcesweep::sweep::manifold::run(&job.spec, &mut gpu_engine, &mut [], false).unwrap();
+    let g = &ManifoldSummary::new(&job, &on_gpu, Vec::new()).results[0].measures["s"];
+    let mut twin = forcesweep::sweep::manifold::reference::Twin::with_chunk(1 << 14);
+    let on_cpu = forcesweep::sweep::manifold::run(&job.spec, &mut twin, &mut [], false).unwrap();
+    let c = &ManifoldSummary::new(&job, &on_cpu, Vec::new()).results[0].measures["s"];
+    let dense = common::chains::dense_search_min_s(&job.spec, 3000, 12);
+    eprintln!(
+        "GPU min s {} (refined {}), twin {} (refined {}), dense f64 search {dense}",
+        g.min, g.min_refined, c.min, c.min_refined
+    );
+    assert!(
+        (g.min - g.min_refined).abs() <= 1e-5 * g.min_refined,
+        "GPU min vs its refined value"
+    );
+    assert!(
+        g.min_refined <= c.min_refined * (1.0 + 1e-5),
+        "GPU {} above the twin's {}",
+        g.min_refined,
+        c.min_refined
+    );
+    assert!(
+        g.min_refined <= dense,
+        "GPU {} above the dense search's {dense}",
+        g.min_refined
+    );
+}
+
+common::test_main!(
+    cpu: [],
+    gpu: [
+        position_samples_hold_the_target,
+        pose_samples_hold_the_target,
+        gpu_minimum_agrees_with_f64_and_beats_a_dense_search
+    ]
+);

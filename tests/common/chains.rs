@@ -40,3 +40,35 @@ pub fn random_point(r: &mut ChaCha8Rng, chain: &Chain) -> ChainPoint {
         ],
     }
 }
+
+/// The least s at point 0 over `count` random configurations within the limits, each projected onto 𝒜 moving
+/// every joint (f64 damped least squares to 10⁻¹⁰), kept where the projection lands within the limits: a dense
+/// f64 search of a manifold sweep's manifold.
+pub fn dense_search_min_s(
+    spec: &forcesweep::spec::manifold::ManifoldSpec,
+    count: usize,
+    seed: u64,
+) -> f64 {
+    use rand::SeedableRng;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let target = spec.twin_target();
+    let mut best = f64::INFINITY;
+    for _ in 0..count {
+        let q0: Vec<f64> = spec
+            .limits
+            .iter()
+            .map(|l| rng.gen_range(l[0].max(-3.2)..=l[1].min(3.2)))
+            .collect();
+        let Some(q) = forcesweep::cpu::manifold::project(&spec.arm, &target, &q0) else {
+            continue;
+        };
+        if !forcesweep::cpu::manifold::within_limits(&spec.limits, &q) {
+            continue;
+        }
+        let dir = glam::DVec3::from_array(spec.force_dir);
+        if let Ok(v) = forcesweep::cpu::manifold::measures(&spec.arm, &q, &spec.points, dir) {
+            best = best.min(v[0][4]);
+        }
+    }
+    best
+}
