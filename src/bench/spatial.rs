@@ -27,8 +27,10 @@ use crate::spec::MEASURES;
 pub struct SpatialFigures {
     pub arm: String,
     pub joints: usize,
-    /// Floating-point operations per configuration of the measures, counted in the WGSL (see the README).
-    pub flops_per_config: f64,
+    /// Floating-point operations per configuration of the measures, counted in the WGSL for 7 joints (see
+    /// the README); absent for other chain sizes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flops_per_config: Option<f64>,
     pub gpu: Option<SpatialGpuFigure>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<SpatialCpuFigure>,
@@ -54,10 +56,12 @@ pub struct SpatialCpuFigure {
     pub threads: usize,
 }
 
-/// Counted in shaders/chain.wgsl and shaders/manifold.wgsl for n = 7, m = 3, one point (README, "Spatial
-/// benchmark"): kinematics 1.3·10³, Jacobian columns 0.3·10³, CRBA 2.2·10³, Cholesky and six solves 0.9·10³,
-/// the Gram products 0.5·10³, three σ_max by Jacobi 3.9·10³.
-pub const FLOPS_PER_CONFIG_PANDA: f64 = 9.1e3;
+/// Counted in shaders/chain.wgsl and shaders/manifold.wgsl for n = 7, m = 3, one point, as the kernel runs them
+/// (masked loops counted in full; README, "Benchmark"): kinematics 1.1·10³ (and 7 sine–cosine pairs), CRBA
+/// 2.9·10³, the Cholesky factor 0.7·10³, the tip, the force point and their columns 0.3·10³, the measures 2.8·10³
+/// (six forward substitutions 0.6, the Gram products 0.5, the 3×3 factors and solves 0.4, three σ_max by Jacobi
+/// 1.3); besides about 60 square roots and 60 divisions.
+pub const FLOPS_PER_CONFIG_PANDA: f64 = 7.8e3;
 
 /// The benchmark's configurations of `chain`: every joint free on a grid over its limits (8 values, 2 for the
 /// last), no Newton step, A_F at the origin of body 3 (of the last body on shorter chains).
@@ -211,7 +215,7 @@ pub fn run(
     Ok(SpatialFigures {
         arm: arm_name.to_string(),
         joints: chain.n(),
-        flops_per_config: FLOPS_PER_CONFIG_PANDA,
+        flops_per_config: (chain.n() == 7).then_some(FLOPS_PER_CONFIG_PANDA),
         gpu: gpu
             .map(|g| gpu_figure(g, chain, repeat, manifold))
             .transpose()?,
