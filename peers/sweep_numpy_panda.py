@@ -199,172 +199,330 @@ def snap(M):
 
 
 # ------------------------------------------------------------------ the vectorised measures
-def lincomb(cols, coef):
-    """sum_k coef[k] * cols[k] with the zero coefficients skipped and +-1 taken without a multiplication."""
-    out = None
-    for c, v in zip(coef, cols):
-        if c == 0.0:
+# Every scalar of the computation is either a Python float (a constant of the chain, folded at trace time:
+# products with 0 skipped, factors +-1 taken as signs) or an ndarray over the batch.
+def _c(x):
+    return type(x) is float
+
+
+def lin(terms):
+    """sum of sign * a * b over the terms (sign +1 or -1; a, b constants or batch arrays), constants folded;
+    the accumulator is updated in place once it is an array of its own."""
+    const = 0.0
+    pos, neg = [], []
+    for sg, a, b in terms:
+        if _c(a) and _c(b):
+            const += sg * a * b
             continue
-        if out is None:
-            out = v if c == 1.0 else (-v if c == -1.0 else c * v)
-        elif c == 1.0:
-            out = out + v
-        elif c == -1.0:
-            out = out - v
+        if _c(b):
+            a, b = b, a
+        if _c(a):
+            if a == 0.0:
+                continue
+            if a < 0.0:
+                sg, a = -sg, -a
+        (pos if sg > 0 else neg).append((a, b))
+    acc, own = None, False
+    for k, (a, b) in enumerate(pos + neg):
+        minus = k >= len(pos)
+        if _c(a) and a == 1.0:
+            v, fresh = b, False
         else:
-            out = out + c * v
-    return out if out is not None else np.zeros_like(cols[0])
+            v, fresh = a * b, True
+        if acc is None:
+            if minus:
+                acc, own = (np.negative(v, out=v) if fresh else -v), True
+            else:
+                acc, own = v, fresh
+        elif own:
+            if minus:
+                acc -= v
+            else:
+                acc += v
+        elif fresh and not minus:
+            v += acc
+            acc, own = v, True
+        else:
+            acc, own = (acc - v if minus else acc + v), True
+    if acc is None:
+        return const
+    if const != 0.0:
+        if own:
+            acc += const
+        else:
+            acc = acc + const
+    return acc
+
+
+def mul(a, b):
+    return lin([(1, a, b)])
+
+
+def dot(u, v):
+    return lin([(1, a, b) for a, b in zip(u, v)])
 
 
 def cross(a, b):
-    """a x b over the first axis of length 3 (any trailing batch shape)."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return [lin([(1, a[1], b[2]), (-1, a[2], b[1])]), lin([(1, a[2], b[0]), (-1, a[0], b[2])]),
+            lin([(1, a[0], b[1]), (-1, a[1], b[0])])]
+
+
+def sub3(a, b):
+    return [lin([(1, 1.0, x), (-1, 1.0, y)]) for x, y in zip(a, b)]
+
+
+SYM = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]  # the six entries of a symmetric 3x3, in this order
+SIDX = {(a, b): k for k, (a, b) in enumerate(SYM)}
+SIDX.update({(b, a): k for (a, b), k in list(SIDX.items())})
+
+
+def sym6(M):
+    return [float(M[a, b]) for a, b in SYM]
+
+
+def rot6(C):
+    """The 6x6 constant map of the symmetric entries under I -> C I C^T."""
+    K = np.zeros((6, 6))
+    for p, (a, b) in enumerate(SYM):
+        for c in range(3):
+            for d in range(3):
+                K[p, SIDX[c, d]] += C[a, c] * C[b, d]
+    return snap(K)
 
 
 def sym_lmax(a00, a01, a02, a11, a12, a22):
-    """Largest eigenvalue of the symmetric 3x3 [[a00 a01 a02] [. a11 a12] [. . a22]] (trigonometric form)."""
+    """Largest eigenvalue of the symmetric 3x3 [[a00 a01 a02] [. a11 a12] [. . a22]] by the trigonometric form
+    lambda = q + 2 p cos(acos(r) / 3)."""
     q = (a00 + a11 + a22) * (1.0 / 3.0)
     b00, b11, b22 = a00 - q, a11 - q, a22 - q
-    off = a01 * a01 + a02 * a02 + a12 * a12
-    p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) * (1.0 / 6.0)
-    p2 = np.maximum(p2, 1e-300)
+    p2 = lin([(1, b00, b00), (1, b11, b11), (1, b22, b22), (1, 2.0 * a01, a01), (1, 2.0 * a02, a02),
+              (1, 2.0 * a12, a12)])
+    p2 = np.maximum(p2 * (1.0 / 6.0), 1e-300)
     p = np.sqrt(p2)
-    det = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
-    r = np.clip(det / (2.0 * p2 * p), -1.0, 1.0)
+    det = lin([(1, b00, lin([(1, b11, b22), (-1, a12, a12)])), (-1, a01, lin([(1, a01, b22), (-1, a12, a02)])),
+               (1, a02, lin([(1, a01, a12), (-1, b11, a02)]))])
+    r = np.minimum(np.maximum(det / (2.0 * p2 * p), -1.0), 1.0)
     return q + 2.0 * p * np.cos(np.arccos(r) * (1.0 / 3.0))
 
 
-def smax3(M):
-    """sigma_max of the 3x3 M given as M[a][b] arrays."""
-    g = [[M[a][0] * M[b][0] + M[a][1] * M[b][1] + M[a][2] * M[b][2] for b in range(3)] for a in range(3)]
-    return np.sqrt(sym_lmax(g[0][0], g[0][1], g[0][2], g[1][1], g[1][2], g[2][2]))
+def smax3(M, scale=None):
+    """sigma_max of the 3x3 M (rows of scalars), times |scale| if given."""
+    g = {(a, b): dot(M[a], M[b]) for a, b in SYM}
+    lm = sym_lmax(*[g[k] for k in SYM])
+    out = np.sqrt(lm)
+    return out if scale is None else out * np.abs(scale)
 
 
-def inv3_mul(G, K):
-    """G^-1 K for symmetric G (adjugate / determinant), 3x3 each as [a][b] arrays."""
-    c00 = G[1][1] * G[2][2] - G[1][2] * G[1][2]
-    c01 = G[0][2] * G[1][2] - G[0][1] * G[2][2]
-    c02 = G[0][1] * G[1][2] - G[0][2] * G[1][1]
-    c11 = G[0][0] * G[2][2] - G[0][2] * G[0][2]
-    c12 = G[0][1] * G[0][2] - G[0][0] * G[1][2]
-    c22 = G[0][0] * G[1][1] - G[0][1] * G[0][1]
-    rd = 1.0 / (G[0][0] * c00 + G[0][1] * c01 + G[0][2] * c02)
-    adj = [[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]
-    return [[(adj[a][0] * K[0][b] + adj[a][1] * K[1][b] + adj[a][2] * K[2][b]) * rd for b in range(3)]
-            for a in range(3)]
+def adj_mul(G, K):
+    """(adj(G) K, 1 / det G) for the symmetric 3x3 G, so that G^-1 K = adj(G) K / det G."""
+    g = lambda a, b: G[SIDX[a, b]]  # noqa: E731
+    c = {(0, 0): lin([(1, g(1, 1), g(2, 2)), (-1, g(1, 2), g(1, 2))]),
+         (0, 1): lin([(1, g(0, 2), g(1, 2)), (-1, g(0, 1), g(2, 2))]),
+         (0, 2): lin([(1, g(0, 1), g(1, 2)), (-1, g(0, 2), g(1, 1))]),
+         (1, 1): lin([(1, g(0, 0), g(2, 2)), (-1, g(0, 2), g(0, 2))]),
+         (1, 2): lin([(1, g(0, 1), g(0, 2)), (-1, g(0, 0), g(1, 2))]),
+         (2, 2): lin([(1, g(0, 0), g(1, 1)), (-1, g(0, 1), g(0, 1))])}
+    adj = lambda a, b: c[(a, b) if a <= b else (b, a)]  # noqa: E731
+    det = lin([(1, g(0, 0), c[0, 0]), (1, g(0, 1), c[0, 1]), (1, g(0, 2), c[0, 2])])
+    P = [[lin([(1, adj(a, k), K[k][b]) for k in range(3)]) for b in range(3)] for a in range(3)]
+    return P, 1.0 / det
 
 
 class Kernel:
+    """The measures over a batch, written once for the chain's constants (see the module docstring)."""
+
     def __init__(self, ch):
         self.ch = ch
-        n = ch.n
+        self.n = n = ch.n
         bt, pt = ch.tip
         bf, pf = ch.force
-        # structurally zero Jacobian columns: joints after the point's body, and joints whose axis passes
-        # through the point at every configuration (the point fixed in the joint's own body, on its z axis)
-        self.jcols = [i for i in range(bt + 1) if not (i == bt and abs(pt[0]) == 0.0 and abs(pt[1]) == 0.0)]
-        self.fcols = [i for i in range(bf + 1) if not (i == bf and abs(pf[0]) == 0.0 and abs(pf[1]) == 0.0)]
-        self.n = n
-
-    def measures(self, q):
-        """q: (n, N) -> psi_pinv, psi_bar, s, each (N,)."""
-        ch, n = self.ch, self.n
-        c, s = np.cos(q), np.sin(q)
-        e = [np.array([[1.0], [0.0], [0.0]]), np.array([[0.0], [1.0], [0.0]]), np.array([[0.0], [0.0], [1.0]])]
-        W, o = e, np.zeros((3, 1))
-        Ws, Os = [], []
-        for i in range(n):
-            C, t = ch.C[i], ch.t[i]
-            o = o + lincomb(W, t)
-            P = [lincomb(W, C[:, k]) for k in range(3)]
-            W = [c[i] * P[0] + s[i] * P[1], c[i] * P[1] - s[i] * P[0], P[2]]
-            if W[2].shape[1] != q.shape[1]:
-                W[2] = np.broadcast_to(W[2], (3, q.shape[1]))
-            if o.shape[1] != q.shape[1]:
-                o = np.broadcast_to(o, (3, q.shape[1]))
-            Ws.append(W)
-            Os.append(o)
-        Z = np.stack([w[2] for w in Ws])  # (n,3,N)
-        O = np.stack(Os)
-        bt, pt = ch.tip
-        bf, pf = ch.force
-        ptip = Os[bt] + lincomb(Ws[bt], pt)
-        pfor = Os[bf] + lincomb(Ws[bf], pf)
-        jc, fc = self.jcols, self.fcols
-        zero = np.zeros(q.shape[1])
-        Jc = cross(np.moveaxis(Z[jc], 1, 0), np.moveaxis(ptip[None] - O[jc], 1, 0))  # (3, |jc|, N)
-        Fc = cross(np.moveaxis(Z[fc], 1, 0), np.moveaxis(pfor[None] - O[fc], 1, 0))
-        J = [[zero] * n for _ in range(3)]
-        JF = [[zero] * n for _ in range(3)]
-        for a in range(3):
-            for k, i in enumerate(jc):
-                J[a][i] = Jc[a, k]
-            for k, i in enumerate(fc):
-                JF[a][i] = Fc[a, k]
-        H = self.inertia(Ws, Os, Z, O)
-        L = ltl(H, n)
-        U = [ltl_solve(L, [J[a][i] for i in range(n)], n, jc) for a in range(3)]
-        V = [ltl_solve(L, [JF[a][i] for i in range(n)], n, fc) for a in range(3)]
-        rows = range(n)
-        A = [[sum_(U[a][i] * U[b][i] for i in rows if U[a][i] is not None and U[b][i] is not None)
-              for b in range(3)] for a in range(3)]
-        B = [[sum_(U[a][i] * V[b][i] for i in rows if U[a][i] is not None and V[b][i] is not None)
-              for b in range(3)] for a in range(3)]
-        s_ = smax3(B)
-        psi_bar = smax3(inv3_mul(A, B))
-        G = [[sum_(J[a][i] * J[b][i] for i in jc) for b in range(3)] for a in range(3)]
-        K = [[sum_(J[a][i] * JF[b][i] for i in fc if i in jc) for b in range(3)] for a in range(3)]
-        psi_p = smax3(inv3_mul(G, K))
-        return psi_p, psi_bar, s_
-
-    def inertia(self, Ws, Os, Z, O):
-        ch, n = self.ch, self.n
-        Ms = np.cumsum(ch.mass[::-1])[::-1]
-        hs, Is = [], []
+        # structurally zero Jacobian columns: joints after the point's body, and the joint of the point's own
+        # body when the point lies on that joint's axis (x = y = 0 in the body frame, whose z is the axis)
+        self.jcols = [i for i in range(bt + 1) if not (i == bt and pt[0] == 0.0 and pt[1] == 0.0)]
+        self.fcols = [i for i in range(bf + 1) if not (i == bf and pf[0] == 0.0 and pf[1] == 0.0)]
+        self.C = [[[float(x) for x in row] for row in C] for C in ch.C]
+        self.t = [[float(x) for x in t] for t in ch.t]
+        self.K6 = [[[float(x) for x in row] for row in rot6(np.array(C))] for C in ch.C]
+        self.m = [float(x) for x in ch.mass]
+        self.hb = [[float(x) for x in ch.mass[k] * ch.com[k]] for k in range(n)]
+        self.Ib = []
         for k in range(n):
-            W, o = Ws[k], Os[k]
-            cw = o + lincomb(W, ch.com[k])
-            Ib = ch.inertia[k]
-            T = [lincomb(W, Ib[:, cidx]) for cidx in range(3)]  # columns of W Ib
-            # I = T W^T: I[a][d] = sum_c T_c[a] W_c[d]
-            m = ch.mass[k]
-            cc = cw[0] * cw[0] + cw[1] * cw[1] + cw[2] * cw[2]
-            Iw = {}
-            for a, d in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
-                v = T[0][a] * W[0][d] + T[1][a] * W[1][d] + T[2][a] * W[2][d] - m * cw[a] * cw[d]
-                if a == d:
-                    v = v + m * cc
-                Iw[a, d] = v
-            hs.append(m * cw)
-            Is.append(np.stack([Iw[0, 0], Iw[0, 1], Iw[0, 2], Iw[1, 1], Iw[1, 2], Iw[2, 2]]))
-        h = np.cumsum(np.stack(hs)[::-1], 0)[::-1]  # (n,3,N)
-        I6 = np.cumsum(np.stack(Is)[::-1], 0)[::-1]  # (n,6,N)
-        Zt, Ht = np.moveaxis(Z, 1, 0), np.moveaxis(h, 1, 0)  # (3,n,N)
-        v = cross(np.moveaxis(O, 1, 0), Zt)  # o x z
-        f = Ms[None, :, None] * v + cross(Zt, Ht)
-        I00, I01, I02, I11, I12, I22 = [I6[:, k] for k in range(6)]
-        nn = np.stack([I00 * Zt[0] + I01 * Zt[1] + I02 * Zt[2],
-                       I01 * Zt[0] + I11 * Zt[1] + I12 * Zt[2],
-                       I02 * Zt[0] + I12 * Zt[1] + I22 * Zt[2]]) + cross(Ht, v)
-        S = np.concatenate([Zt, v])  # (6,n,N)
-        F = np.concatenate([nn, f])
+            c = ch.com[k]
+            self.Ib.append(sym6(snap(ch.inertia[k] + ch.mass[k] * (c @ c * np.eye(3) - np.outer(c, c)))))
+        self.pt = [float(x) for x in pt]
+        self.pf = [float(x) for x in pf]
+
+    # -------------------------------------------------------------- forward kinematics (world frame)
+    def kinematics(self, cq, sq):
+        n = self.n
+        W = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # W[col][row] of the previous body
+        o = [0.0, 0.0, 0.0]
+        frames = []
+        for i in range(n):
+            C, t = self.C[i], self.t[i]
+            Wp = W
+            o = [lin([(1, 1.0, o[r])] + [(1, t[b], Wp[b][r]) for b in range(3) if t[b] != 0.0]) for r in range(3)]
+            P = [[lin([(1, C[b][k], Wp[b][r]) for b in range(3) if C[b][k] != 0.0]) for r in range(3)]
+                 for k in range(3)]
+            frames.append((P, o, cq[i], sq[i]))
+            W = _Cols(P, cq[i], sq[i])
+        return frames
+
+    def point(self, frames, body, p):
+        P, o, c, s = frames[body]
+        W = _Cols(P, c, s)
+        return [lin([(1, 1.0, o[r])] + [(1, p[b], W[b][r]) for b in range(3) if p[b] != 0.0]) for r in range(3)]
+
+    def jac(self, frames, x, cols):
+        J = [[0.0] * self.n for _ in range(3)]
+        for i in cols:
+            P, o, _, _ = frames[i]
+            col = cross(P[2], sub3(x, o))
+            for a in range(3):
+                J[a][i] = col[a]
+        return J
+
+    # -------------------------------------------------------------- H by CRBA in the body frames
+    def to_parent_inertia(self, m, h, I, k, trig):
+        """The composite (m, h = m c, I about the origin) of body k's frame, in body k-1's frame, plus body
+        k-1's own; also returns the intermediate rotated composite for the force pass."""
+        c, s, hc2, hs2, c2, s2 = trig
+        h1 = [lin([(1, c, h[0]), (-1, s, h[1])]), lin([(1, s, h[0]), (1, c, h[1])]), h[2]]
+        xx, xy, xz, yy, yz, zz = I
+        a2 = lin([(1, 1.0, xx), (1, 1.0, yy)])
+        d2 = lin([(1, 1.0, xx), (-1, 1.0, yy)])
+        r = lin([(1, d2, hc2), (-1, xy, s2)])
+        ha = mul(0.5, a2)
+        I1 = [lin([(1, 1.0, ha), (1, 1.0, r)]), lin([(1, d2, hs2), (1, xy, c2)]),
+              lin([(1, c, xz), (-1, s, yz)]), lin([(1, 1.0, ha), (-1, 1.0, r)]),
+              lin([(1, s, xz), (1, c, yz)]), zz]
+        C, K6, t = self.C[k], self.K6[k], self.t[k]
+        h2 = [lin([(1, C[a][b], h1[b]) for b in range(3)]) for a in range(3)]
+        I2 = [lin([(1, K6[p][q], I1[q]) for q in range(6)]) for p in range(6)]
+        # shift to the parent's origin (the child's origin is at t) and add the parent body
+        ht2 = lin([(1, 2.0 * t[a], h2[a]) for a in range(3)])
+        mt2 = m * sum(x * x for x in t)
+        Ib, hb = self.Ib[k - 1], self.hb[k - 1]
+        I3 = []
+        for p, (a, b) in enumerate(SYM):
+            terms = [(1, 1.0, I2[p]), (-1, t[b], h2[a]), (-1, t[a], h2[b]), (1, 1.0, Ib[p] - m * t[a] * t[b])]
+            if a == b:
+                terms += [(1, 1.0, ht2), (1, 1.0, mt2)]
+            I3.append(lin(terms))
+        h3 = [lin([(1, 1.0, h2[a]), (1, 1.0, m * t[a] + hb[a])]) for a in range(3)]
+        return h3, I3
+
+    def to_parent_force(self, nv, fv, k, z_only):
+        """The spatial force (n about the origin, f) of body k's frame in body k-1's frame (z of n only)."""
+        c, s = self.cq[k], self.sq[k]
+        C, t = self.C[k], self.t[k]
+        memo = {}
+
+        def rz(v, key, b):
+            if (key, b) not in memo:
+                memo[key, b] = (lin([(1, c, v[0]), (-1, s, v[1])]) if b == 0 else
+                                lin([(1, s, v[0]), (1, c, v[1])]) if b == 1 else v[2])
+            return memo[key, b]
+
+        def cv(v, key, a):
+            if ("C" + key, a) not in memo:
+                memo["C" + key, a] = lin([(1, C[a][b], rz(v, key, b)) for b in range(3) if C[a][b] != 0.0])
+            return memo["C" + key, a]
+
+        f2 = lambda a: cv(fv, "f", a)  # noqa: E731
+        n2 = lambda a: cv(nv, "n", a)  # noqa: E731
+        tf = [lambda: lin([(1, t[1], f2(2)), (-1, t[2], f2(1))] if t[1] or t[2] else []),
+              lambda: lin([(1, t[2], f2(0)), (-1, t[0], f2(2))] if t[2] or t[0] else []),
+              lambda: lin([(1, t[0], f2(1)), (-1, t[1], f2(0))] if t[0] or t[1] else [])]
+        if z_only:
+            return lin([(1, 1.0, n2(2)), (1, 1.0, tf[2]())])
+        n3 = [lin([(1, 1.0, n2(a)), (1, 1.0, tf[a]())]) for a in range(3)]
+        return n3, [f2(a) for a in range(3)]
+
+    def inertia(self, cq, sq):
+        n = self.n
+        self.cq, self.sq = cq, sq
+        m = self.m[n - 1]
+        h, I = self.hb[n - 1], self.Ib[n - 1]
+        comp = [None] * n
+        comp[n - 1] = (h, I)
+        for k in range(n - 1, 0, -1):
+            c, s = cq[k], sq[k]
+            hs2 = c * s
+            s2 = hs2 + hs2
+            c2 = lin([(1, c, c), (-1, s, s)])
+            trig = (c, s, mul(0.5, c2), hs2, c2, s2)
+            h, I = self.to_parent_inertia(m, h, I, k, trig)
+            m = m + self.m[k - 1]
+            comp[k - 1] = (h, I)
         H = [[None] * n for _ in range(n)]
         for j in range(n):
-            Hj = (S[:, :j + 1] * F[:, j:j + 1]).sum(0)  # (j+1, N)
-            for i in range(j + 1):
-                H[i][j] = H[j][i] = Hj[i]
+            h, I = comp[j]
+            H[j][j] = I[5]
+            nv = [I[2], I[4], I[5]]  # I e_z
+            fv = [lin([(-1, 1.0, h[1])]), h[0], 0.0]  # e_z x h
+            for i in range(j - 1, -1, -1):
+                if i == 0:
+                    H[0][j] = self.to_parent_force(nv, fv, 1, True)
+                else:
+                    nv, fv = self.to_parent_force(nv, fv, i + 1, False)
+                    H[i][j] = nv[2]
+                H[j][i] = H[i][j]
         return H
 
+    # -------------------------------------------------------------- the measures
+    def measures(self, q):
+        """q: (n, N) -> psi_pinv, psi_bar, s, each (N,) (eagerly, on arrays)."""
+        cq, sq = np.cos(q), np.sin(q)
+        return self.measures_cs(list(cq), list(sq))
 
-def sum_(it):
-    out = None
-    for x in it:
-        out = x if out is None else out + x
-    return out
+    def measures_cs(self, cq, sq):
+        """The same from the cosines and sines of the joint angles (arrays or symbols)."""
+        n = self.n
+        frames = self.kinematics(cq, sq)
+        bt, _ = self.ch.tip
+        bf, _ = self.ch.force
+        xt = self.point(frames, bt, self.pt)
+        xf = self.point(frames, bf, self.pf)
+        J = self.jac(frames, xt, self.jcols)
+        JF = self.jac(frames, xf, self.fcols)
+        H = self.inertia(cq, sq)
+        L = ltl(H, n)
+        U = [ltl_solve(L, J[a], n) for a in range(3)]
+        V = [ltl_solve(L, JF[a], n) for a in range(3)]
+        A = [dot(U[a], U[b]) for a, b in SYM]
+        B = [[dot(U[a], V[b]) for b in range(3)] for a in range(3)]
+        s_ = smax3(B)
+        P, rd = adj_mul(A, B)
+        psi_bar = smax3(P, rd)
+        G = [dot(J[a], J[b]) for a, b in SYM]
+        Kf = [[dot(J[a], JF[b]) for b in range(3)] for a in range(3)]
+        P, rd = adj_mul(G, Kf)
+        psi_p = smax3(P, rd)
+        return psi_p, psi_bar, s_
+
+
+class _Cols:
+    """The columns of W = P Rz(q) of a body, computed when first asked for: W[col][row]."""
+
+    def __init__(self, P, c, s):
+        self.P, self.c, self.s, self.memo = P, c, s, {}
+
+    def __getitem__(self, k):
+        if k not in self.memo:
+            P, c, s = self.P, self.c, self.s
+            if k == 0:
+                self.memo[k] = [lin([(1, c, P[0][r]), (1, s, P[1][r])]) for r in range(3)]
+            elif k == 1:
+                self.memo[k] = [lin([(1, c, P[1][r]), (-1, s, P[0][r])]) for r in range(3)]
+            else:
+                self.memo[k] = P[2]
+        return self.memo[k]
 
 
 def ltl(H, n):
-    """H = L^T L, L lower triangular (Featherstone's LTL: from the last joint up). Returns L with 1/L_kk."""
+    """H = L^T L with L lower triangular (Featherstone's LTL factorisation, from the last joint up).
+    Returns L with (L_kk, 1/L_kk) on the diagonal."""
     A = [row[:] for row in H]
     L = [[None] * n for _ in range(n)]
     for k in range(n - 1, -1, -1):
@@ -372,31 +530,192 @@ def ltl(H, n):
         rd = 1.0 / d
         L[k][k] = (d, rd)
         for i in range(k):
-            L[k][i] = A[k][i] * rd
+            L[k][i] = mul(A[k][i], rd)
         for i in range(k):
             for j in range(i + 1):
-                A[i][j] = A[i][j] - L[k][i] * L[k][j]
+                A[i][j] = lin([(1, 1.0, A[i][j]), (-1, L[k][i], L[k][j])])
                 A[j][i] = A[i][j]
     return L
 
 
-def ltl_solve(L, b, n, nz):
-    """x = L^-T b (L^T upper: from the last row up); rows of b outside nz are zero, and stay None in x until
-    a nonzero row above them... (the zero rows below the first nonzero one stay zero)."""
-    x = [None] * n
-    started = False
+def ltl_solve(L, b, n):
+    """x = L^-T b (L^T is upper triangular: from the last row up). Zero rows of b at the bottom stay zero."""
+    x = [0.0] * n
     for k in range(n - 1, -1, -1):
-        # row k of L^T x = b: L_kk x_k + sum_{i>k} L_ik x_i = b_k
-        acc = b[k] if k in nz else None
-        for i in range(k + 1, n):
-            if x[i] is not None:
-                t = L[i][k] * x[i]
-                acc = -t if acc is None else acc - t
-        if acc is not None:
-            x[k] = acc * L[k][k][1]
-            started = True
-    del started
+        acc = lin([(1, 1.0, b[k])] + [(-1, L[i][k], x[i]) for i in range(k + 1, n)])
+        x[k] = mul(acc, L[k][k][1])
     return x
+
+
+# ------------------------------------------------------------------ the straight-line program
+# The kernel above runs as it stands on arrays (--eager), but most of its time is then Python deciding what to
+# fold. So it is run once on symbols instead: every numpy operation it would do on a batch array is recorded
+# (SSA form, common subexpressions merged, dead values dropped), and the recording is written out as one
+# straight-line Python function of numpy ufunc calls with out= buffers, a buffer reused as soon as its value is
+# dead (the working set then stays in cache). The arithmetic is exactly the eager one, operation for
+# operation; `--dump FILE` writes the generated function.
+_COMMUTE = {"add", "multiply", "maximum", "minimum"}
+
+
+class Sym:
+    """A batch array in the recording: an SSA value id, possibly negated (a negation is carried as a sign and
+    folded into the additions, subtractions, products and quotients that use it; it costs an operation only
+    where a value is needed as it is, by sqrt, cos, ... or as an output)."""
+    __slots__ = ("tape", "id", "neg")
+    __array_priority__ = 1000
+
+    def __init__(self, tape, i, neg=False):
+        self.tape, self.id, self.neg = tape, i, neg
+
+    def _op(self, name, *args):
+        return self.tape.op(name, args)
+
+    def __add__(self, o): return self._op("add", self, o)
+    def __radd__(self, o): return self._op("add", o, self)
+    def __sub__(self, o): return self._op("subtract", self, o)
+    def __rsub__(self, o): return self._op("subtract", o, self)
+    def __mul__(self, o): return self._op("multiply", self, o)
+    def __rmul__(self, o): return self._op("multiply", o, self)
+    def __truediv__(self, o): return self._op("divide", self, o)
+    def __rtruediv__(self, o): return self._op("divide", o, self)
+    def __neg__(self): return Sym(self.tape, self.id, not self.neg)
+    __iadd__, __isub__, __imul__ = __add__, __sub__, __mul__
+
+    def __array_ufunc__(self, ufunc, method, *inputs, **kw):
+        if method != "__call__" or ufunc.nout != 1:
+            return NotImplemented
+        return self.tape.op(ufunc.__name__, inputs)  # out= is ignored: the program allocates its own buffers
+
+
+class Tape:
+    def __init__(self):
+        self.ops, self.n_inputs, self.cse = [], 0, {}
+
+    def input(self):
+        self.n_inputs += 1
+        return Sym(self, -self.n_inputs)  # inputs: negative ids
+
+    def record(self, name, args):
+        key_args = tuple(a.id if isinstance(a, Sym) else ("c", float(a)) for a in args)
+        key = (name, tuple(sorted(key_args, key=repr)) if name in _COMMUTE else key_args)
+        if key not in self.cse:
+            self.ops.append((name, key_args))
+            self.cse[key] = Sym(self, len(self.ops) - 1)
+        return self.cse[key]
+
+    def plain(self, a):
+        """a as it is (the negation recorded if it carries one)."""
+        if isinstance(a, Sym) and a.neg:
+            return self.record("negative", (Sym(self, a.id),))
+        return a
+
+    def op(self, name, args):
+        S = lambda x: isinstance(x, Sym)  # noqa: E731
+        if name == "negative":
+            return -args[0]
+        if name in ("add", "subtract"):
+            a, b = args
+            if not S(a) and not S(b):
+                return a + b if name == "add" else a - b
+            na, nb = S(a) and a.neg, S(b) and b.neg
+            ua = Sym(self, a.id) if S(a) else a
+            ub = Sym(self, b.id) if S(b) else b
+            # the value is (-1)^na ua + (-1)^(nb + sub) ub
+            sb = nb != (name == "subtract")
+            if not na and not sb:
+                return self.record("add", (ua, ub))
+            if not na and sb:
+                return self.record("subtract", (ua, ub))
+            if na and not sb:
+                return self.record("subtract", (ub, ua))
+            return -self.record("add", (ua, ub))
+        if name in ("multiply", "divide"):
+            a, b = args
+            neg = (S(a) and a.neg) != (S(b) and b.neg)
+            ua = Sym(self, a.id) if S(a) else a
+            ub = Sym(self, b.id) if S(b) else b
+            if neg and not S(ua):
+                ua, neg = -ua, False
+            elif neg and not S(ub):
+                ub, neg = -ub, False
+            r = self.record(name, (ua, ub))
+            return -r if neg else r
+        if name == "absolute":
+            return self.record(name, (Sym(self, args[0].id),))
+        return self.record(name, tuple(self.plain(a) for a in args))
+
+
+def compile_kernel(kern, dump=None):
+    """Record kern.measures_cs on symbols and return (function(cq, sq, buffers) -> 3 arrays, number of buffers,
+    number of operations)."""
+    tape = Tape()
+    n = kern.n
+    cq = [tape.input() for _ in range(n)]
+    sq = [tape.input() for _ in range(n)]
+    outs = [tape.plain(o).id for o in kern.measures_cs(cq, sq)]
+    ops = tape.ops
+    # dead values: keep only what the outputs need
+    live = set(outs)
+    keep = [False] * len(ops)
+    for k in range(len(ops) - 1, -1, -1):
+        if k in live:
+            keep[k] = True
+            live.update(a for a in ops[k][1] if not isinstance(a, tuple) and a >= 0)
+    last = {}
+    for k in range(len(ops)):
+        if keep[k]:
+            for a in ops[k][1]:
+                if not isinstance(a, tuple) and a >= 0:
+                    last[a] = k
+    for o in outs:
+        last[o] = len(ops)
+    # buffers: a value's buffer is free after its last use (and may be the output of that very operation)
+    free, buf, nbuf, lines = [], {}, 0, []
+    for k, (name, args) in enumerate(ops):
+        if not keep[k]:
+            continue
+        for a in set(args):
+            if not isinstance(a, tuple) and a >= 0 and last[a] == k:
+                free.append(buf[a])
+        if free:
+            b = free.pop()
+        else:
+            b, nbuf = nbuf, nbuf + 1
+        buf[k] = b
+
+        def ref(a):
+            if isinstance(a, tuple):
+                return repr(a[1])
+            if a >= 0:
+                return f"b{buf[a]}"
+            return f"cq{-a - 1}" if -a - 1 < n else f"sq{-a - 1 - n}"
+        lines.append(f"    {name}({', '.join(ref(a) for a in args)}, out=b{b})")
+    nops = len(lines)
+    head = (f"def prog({', '.join(f'cq{i}' for i in range(n))}, {', '.join(f'sq{i}' for i in range(n))}, B):\n"
+            f"    {', '.join(f'b{i}' for i in range(nbuf))}, = B\n")
+    src = head + "\n".join(lines) + f"\n    return {', '.join(f'b{buf[o]}' for o in outs)}\n"
+    if dump:
+        with open(dump, "w") as fh:
+            fh.write(f"# generated by sweep_numpy_panda.py: {nops} numpy operations, {nbuf} buffers\n"
+                     "from numpy import *\n\n" + src)
+    names = {op for op, _ in ops}
+    env = {nm: getattr(np, nm) for nm in names}
+    exec(compile(src, "<sweep_numpy_panda program>", "exec"), env)
+    return env["prog"], nbuf, nops
+
+
+class Compiled:
+    def __init__(self, kern, dump=None):
+        self.kern = kern
+        self.prog, self.nbuf, self.nops = compile_kernel(kern, dump)
+        self.bufs = {}
+
+    def measures(self, q):
+        N = q.shape[1]
+        if N not in self.bufs:
+            self.bufs[N] = [np.empty(N) for _ in range(self.nbuf)]
+        cq, sq = np.cos(q), np.sin(q)
+        return self.prog(*cq, *sq, self.bufs[N])  # views of the buffers: copy before the next call
 
 
 # ------------------------------------------------------------------ driver
@@ -470,9 +789,14 @@ def main():
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--urdf", default=URDF)
     ap.add_argument("--check", action="store_true")
+    ap.add_argument("--eager", action="store_true", help="run the kernel on arrays, not its recorded program")
+    ap.add_argument("--dump", help="write the generated straight-line program to this file")
     a = ap.parse_args()
     ch = Chain(a.urdf, TIP, FORCE_LINK, FORCE_POINT)
     kern = Kernel(ch)
+    if not a.eager:
+        kern = Compiled(kern, a.dump)
+        print(f"[numpy-panda] program: {kern.nops} numpy operations per chunk, {kern.nbuf} buffers")
     if a.check:
         sys.exit(check(kern, ch, a.urdf, 200))
     qT = np.ascontiguousarray(configs(ch, a.n).T)
