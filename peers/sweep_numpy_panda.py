@@ -231,7 +231,7 @@ def lin(terms):
             v, fresh = a * b, True
         if acc is None:
             if minus:
-                acc, own = (np.negative(v, out=v) if fresh else -v), True
+                acc, own = -v, True
             else:
                 acc, own = v, fresh
         elif own:
@@ -520,13 +520,13 @@ class _Cols:
         return self.memo[k]
 
 
-def ltl(H, n):
+def ltl(H, n, sqrt=np.sqrt):
     """H = L^T L with L lower triangular (Featherstone's LTL factorisation, from the last joint up).
     Returns L with (L_kk, 1/L_kk) on the diagonal."""
     A = [row[:] for row in H]
     L = [[None] * n for _ in range(n)]
     for k in range(n - 1, -1, -1):
-        d = np.sqrt(A[k][k])
+        d = sqrt(A[k][k])
         rd = 1.0 / d
         L[k][k] = (d, rd)
         for i in range(k):
@@ -543,6 +543,15 @@ def ltl_solve(L, b, n):
     x = [0.0] * n
     for k in range(n - 1, -1, -1):
         acc = lin([(1, 1.0, b[k])] + [(-1, L[i][k], x[i]) for i in range(k + 1, n)])
+        x[k] = mul(acc, L[k][k][1])
+    return x
+
+
+def ltl_solve_lower(L, b, n):
+    """x = L^-1 b (L lower triangular: from the first row down)."""
+    x = [0.0] * n
+    for k in range(n):
+        acc = lin([(1, 1.0, b[k])] + [(-1, L[k][i], x[i]) for i in range(k)])
         x[k] = mul(acc, L[k][k][1])
     return x
 
