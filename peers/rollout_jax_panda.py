@@ -8,7 +8,7 @@ of --reps calls. The figure is rollout-steps per second = R x steps / seconds (o
 plant's four RK4 stages), the unit of the Pinocchio peer's steps/s (there R = 1).
 
 Needs: pip install jax numpy (CPU wheels; not part of CI); --check also `pin`.
-Run:  python rollout_jax_panda.py [--rollouts 256,1024,4096] [--steps 500] [--reps 3]
+Run:  python rollout_jax_panda.py [--rollouts 16,256] [--steps 500] [--reps 3]
       python rollout_jax_panda.py --check       # one rollout against the Pinocchio Python loop, 0.5 s
 Prints '[jax-panda] R=... median ... M rollout-steps/s' per R; --check prints the largest |q_jax - q_pin| over
 the 500 steps and at the end, and exits 1 above 1e-9 rad.
@@ -50,6 +50,23 @@ URDF = sp.URDF
 Q0 = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398]
 KP, KV, KN, DT, G0 = 1000.0, 80.0, 50.0, 1e-3, 9.81
 PUSH = 30.0
+
+
+def barrier(tree):
+    """jax.lax.optimization_barrier on the array leaves of tree (the folded constants stay Python floats).
+    Without these XLA's fusion duplicates the long chains of scalar operations into every consumer and the
+    step runs orders of magnitude slower."""
+    if not BARRIERS:
+        return tree
+    leaves, tdef = jax.tree_util.tree_flatten(tree)
+    idx = [i for i, x in enumerate(leaves) if not isinstance(x, float)]
+    got = jax.lax.optimization_barrier([leaves[i] for i in idx])
+    for i, x in zip(idx, got):
+        leaves[i] = x
+    return jax.tree_util.tree_unflatten(tdef, leaves)
+
+
+BARRIERS = os.environ.get("ROLLOUT_JAX_BARRIERS", "1") == "1"
 
 
 class Dynamics:
@@ -136,11 +153,14 @@ class Dynamics:
     def state(self, q):
         """Kinematics and the factorised inertia at q (shared by the controller and the first RK4 stage)."""
         n, k = self.n, self.k
-        cq, sq = [jnp.cos(x) for x in q], [jnp.sin(x) for x in q]
+        # one cos and one sin over the stacked angles (with one per joint, XLA copies them into every fusion)
+        qv = jnp.stack(q)
+        cv, sv = jnp.cos(qv), jnp.sin(qv)
+        cq, sq = [cv[i] for i in range(n)], [sv[i] for i in range(n)]
         self.cq, self.sq = cq, sq
-        frames = k.kinematics(cq, sq)
-        H = k.inertia(cq, sq)
-        L = sp.ltl(H, n, sqrt=jnp.sqrt)
+        frames = barrier(k.kinematics(cq, sq))
+        H = barrier(k.inertia(cq, sq))
+        L = barrier(sp.ltl(H, n, sqrt=jnp.sqrt))
         return dict(cq=cq, sq=sq, frames=frames, H=H, L=L)
 
     def use(self, st):
@@ -153,8 +173,8 @@ class Dynamics:
         frames, H, L = st["frames"], st["H"], st["L"]
         x = k.point(frames, self.ch.tip[0], k.pt)
         J = k.jac(frames, x, k.jcols)
-        h = self.rnea(qd)
-        jd = self.jdot_qd(frames, x, J, qd)
+        h = barrier(self.rnea(qd))
+        jd = barrier(self.jdot_qd(frames, x, J, qd))
         U = [sp.ltl_solve(L, J[a], n) for a in range(3)]
         X = [sp.ltl_solve_lower(L, U[a], n) for a in range(3)]  # H^-1 J^T, by columns
         A = [dot(U[a], U[b]) for a, b in sp.SYM]
@@ -176,7 +196,7 @@ class Dynamics:
         xf = k.point(frames, self.ch.force[0], k.pf)
         JF = k.jac(frames, xf, k.fcols)
         if h is None:
-            h = self.rnea(qd)
+            h = barrier(self.rnea(qd))
         z = [lin([(1, 1.0, tau[i]), (-1, 1.0, h[i])] + [(1, JF[a][i], force[a]) for a in range(3)])
              for i in range(n)]
         return sp.ltl_solve_lower(L, sp.ltl_solve(L, z, n), n)
@@ -313,7 +333,7 @@ def check(dyn, urdf, steps):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--rollouts", default="256,1024,4096")
+    ap.add_argument("--rollouts", default="16,256")
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--urdf", default=URDF)

@@ -5,17 +5,30 @@ panda_link4: J, J_F, H by the composite rigid body algorithm, psi+ = sigma_max(J
 psi_bar = sigma_max(Jbar^T J_F^T), s = sigma_max(J H^-1 J_F^T)) over a batch of configurations at once.
 
 What it times: configurations drawn uniformly within the URDF's joint limits (seeded), evaluated in chunks of
---chunk configurations; per chunk the three measures for every configuration. Prints one line per chunk size
-('[numpy-panda] N configs in T s -> X M configs/s', the median of --reps runs) and the best. Single-threaded
-numpy (no BLAS in the hot path: every operation is elementwise over the batch).
+--chunk configurations; per chunk the three measures for every configuration (the cosines and sines of the
+joint angles included, the drawing of the configurations not). Prints one line per chunk size
+('[numpy-panda] chunk=C: N configs in T s -> X M configs/s', the median of --reps runs) and the best. One
+thread: every operation is a numpy ufunc over the batch (no BLAS, no np.linalg in the hot path).
 
 Run:  python sweep_numpy_panda.py [--n 200000] [--chunk 1024,4096,16384,65536] [--reps 3]
       python sweep_numpy_panda.py --check        # against Pinocchio on 200 configurations (pip install pin)
+      python sweep_numpy_panda.py --eager        # the same kernel run directly on arrays (slower: see below)
+      python sweep_numpy_panda.py --dump prog.py # write the generated straight-line program
 Needs numpy (and `pin` for --check). Reads ../robots/panda.urdf (--urdf to change it).
+--check evaluates 200 seeded configurations here and with Pinocchio exactly as sweep_pinocchio_panda.py does
+(crba, getFrameJacobian LOCAL_WORLD_ALIGNED, np.linalg.solve / inv / pinv / 2-norm), prints the largest relative
+difference of each measure and exits 1 if any exceeds 1e-9.
 
-Structure of arrays: every quantity of every joint is an array over the batch (the batch is the last axis, and
-quantities of all joints are stacked in front of it where the step is the same for each joint); Python loops run
-only over joints (the forward-kinematics and composite-inertia recursions, the factorisation).
+Structure of arrays: every scalar of every joint (each entry of a rotation, a Jacobian column, H, its factor)
+is one array over the batch; Python loops run only over joints (the kinematic and composite-inertia recursions,
+the factorisation, the solves). The kernel is written once, in that scalar style, over the chain's constants
+(products with a constant 0 skipped, a constant +-1 taken as a sign: the Panda's joint rotations are signed
+permutations, so most of W_{i-1} C_i costs nothing). Run directly on arrays (--eager) most of its time is
+Python deciding those folds; so it is run once on symbols instead and recorded as one straight-line function of
+about 1460 numpy ufunc calls with out= buffers (common subexpressions merged, dead values dropped, negations
+folded into the additions and products that use them, a buffer reused as soon as its value is dead so that the
+working set stays in cache): the same arithmetic, done by numpy, without the interpreter overhead. Recording
+takes about 0.04 s once, before the timing (like a jit's compilation).
 
 The chain (read from the URDF with xml.etree, the conventions of shared/spatial.md and of forcesweep): the moving
 joints from the root link to the tip link, root first; fixed joints merged into their parent; joints off the
@@ -33,9 +46,10 @@ Per configuration (n = 7):
       column is exactly zero and is skipped (detected from the constants, not assumed).
   J_F columns z_i x (a - o_i) for the joints up to the force link, a = o_L + W_L p (= J_v - [R p]x J_w);
       joint 4's column is zero for a point on its axis (again detected), later joints do not move link 4.
-  H by CRBA in world coordinates: per body the world inertia about the origin (W I W^T + m(|c|^2 1 - c c^T)),
-      composites from the tip (reverse cumulative sums), the spatial force F_j = I^C_j S_j of each joint's
-      motion S_j = (z_j, o_j x z_j), H_ij = S_i . F_j for i <= j.
+  H by CRBA in the body frames (Featherstone ch. 6): composite inertias (m, h = m c, I about the frame origin)
+      from the tip, each carried into its parent's frame by Rz(q) (double-angle form), the constant C_i and the
+      shift t_i; then each joint's spatial force F_j = I^C_j e_z carried down the chain, H_ij = (F_j in frame i)
+      . e_z for i <= j.
   H = L^T L (L lower triangular: Featherstone's LTL factorisation, from the tip), so that U = L^-T J^T and
       V = L^-T J_F^T are solved from the last row up and keep the zero rows of J^T and J_F^T:
       A = J H^-1 J^T = U^T U, B = J H^-1 J_F^T = U^T V,
