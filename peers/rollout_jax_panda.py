@@ -6,9 +6,12 @@ What it times: R rollouts advanced together (one `jax.vmap` over rollouts of a p
 loop is one `jax.lax.scan`, all under one `jax.jit`), compile time excluded (one warm-up call first), the median
 of --reps calls. The figure is rollout-steps per second = R x steps / seconds (one step: the controller once, the
 plant's four RK4 stages), the unit of the Pinocchio peer's steps/s (there R = 1).
+Here it is slower than the Pinocchio loop it batches (README, Benchmark): XLA's CPU compiler runs this graph of
+about 9 000 scalar operations per step badly inside loops (the RK4 stages 2-4 are one lax.scan body, since
+unrolled they take minutes to compile).
 
 Needs: pip install jax numpy (CPU wheels; not part of CI); --check also `pin`.
-Run:  python rollout_jax_panda.py [--rollouts 16,256] [--steps 500] [--reps 3]
+Run:  python rollout_jax_panda.py [--rollouts 16,64] [--steps 500] [--reps 3]
       python rollout_jax_panda.py --check       # one rollout against the Pinocchio Python loop, 0.5 s
 Prints '[jax-panda] R=... median ... M rollout-steps/s' per R; --check prints the largest |q_jax - q_pin| over
 the 500 steps and at the end, and exits 1 above 1e-9 rad.
@@ -29,7 +32,6 @@ gravity) by the recursive Newton-Euler algorithm in the body frames (q_dd = 0, t
 Jdot qd of the tip from the joint-origin velocities in the world frame; the solves with H through H = L^T L.
 """
 import argparse
-import math
 import os
 import sys
 import time
@@ -333,7 +335,7 @@ def check(dyn, urdf, steps):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--rollouts", default="16,256")
+    ap.add_argument("--rollouts", default="16,64")
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--urdf", default=URDF)
