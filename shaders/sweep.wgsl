@@ -85,15 +85,19 @@ fn grid_value(k: u32, i: u32) -> f32 {
     return a.lo + f32(i) * a.step;
 }
 
-@compute @workgroup_size(WG)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let cell = gid.x + gid.y * nwg.x * WG;
-    let cells = P.chunk_cells;
-    if (cell >= cells) {
-        return;
-    }
-    let n_meas = 10u * P.n_points;
+// The free joints of a cell and the two-link closure of the last two (crate::cpu::ik::solve_last_two): whether
+// the cell lies in 𝒜 and what the branches need. Leaves the free part's kinematics in the scratch p and e.
+struct Closure {
+    valid: bool,
+    cc: f32,
+    s_abs: f32,
+    dist: f32,
+    rhat: vec2<f32>,
+    base: vec2<f32>,
+    e_base: vec2<f32>,
+}
 
+fn closure(cell: u32) -> Closure {
     // free joints: the chunk's start multi-index plus this cell's offset, in mixed radix (C order)
     var qf: array<f32, N>;
     var rest = cell;
@@ -135,18 +139,41 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (dist > 0.0) {
         rhat = r / dist;
     }
+    return Closure(valid, cc, s_abs, dist, rhat, base, e_base);
+}
+
+// What a cell outside 𝒜 gets in the fields of branch br: NaN, and valid = 0 with NaN joints.
+fn write_outside(cell: u32, br: u32) {
+    let cells = P.chunk_cells;
+    for (var f = 0u; f < 5u * P.n_points; f++) {
+        out[(br * 5u * P.n_points + f) * cells + cell] = nan();
+    }
+    if (P.write_aux != 0u) {
+        let fa = 10u * P.n_points + 3u * br;
+        out[fa * cells + cell] = 0.0;
+        out[(fa + 1u) * cells + cell] = nan();
+        out[(fa + 2u) * cells + cell] = nan();
+    }
+}
+
+// Every field of one cell, both branches (the outside values where the closure fails).
+fn evaluate(cell: u32, cl: Closure) {
+    let cells = P.chunk_cells;
+    let n_meas = 10u * P.n_points;
+    let valid = cl.valid;
+    let cc = cl.cc;
+    let s_abs = cl.s_abs;
+    let dist = cl.dist;
+    let rhat = cl.rhat;
+    let base = cl.base;
+    let e_base = cl.e_base;
+    let la = P.links[N - 2u].length;
+    let lb = P.links[N - 1u].length;
 
     for (var br = 0u; br < 2u; br++) {
         let fa = n_meas + 3u * br;
         if (!valid) {
-            for (var f = 0u; f < 5u * P.n_points; f++) {
-                out[(br * 5u * P.n_points + f) * cells + cell] = nan();
-            }
-            if (P.write_aux != 0u) {
-                out[fa * cells + cell] = 0.0;
-                out[(fa + 1u) * cells + cell] = nan();
-                out[(fa + 2u) * cells + cell] = nan();
-            }
+            write_outside(cell, br);
             continue;
         }
         let sgn = select(-1.0, 1.0, br == 0u);
@@ -213,4 +240,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             out[(fb + 4u) * cells + cell] = s;
         }
     }
+}
+
+// One invocation per cell of the chunk (the path without compaction: every cell evaluated, inside 𝒜 or not).
+@compute @workgroup_size(WG)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let cell = gid.x + gid.y * nwg.x * WG;
+    if (cell >= P.chunk_cells) {
+        return;
+    }
+    evaluate(cell, closure(cell));
 }

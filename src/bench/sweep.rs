@@ -26,6 +26,10 @@ pub struct SweepBench {
     pub no_cpu: bool,
     /// Timed repetitions of each path.
     pub repeat: usize,
+    /// Tip target of the sweep (the paper's is 0, 2.2).
+    pub target: [f64; 2],
+    /// Whether the GPU evaluates only the cells of 𝒜 ([`SweepKernel::compaction`]).
+    pub compaction: bool,
 }
 
 /// The GPU figure.
@@ -39,6 +43,11 @@ pub struct GpuSweepFigure {
     pub grid: usize,
     pub passes: usize,
     pub repeats: usize,
+    /// The sweep's tip target and the share of its cells that lie in 𝒜 (the cells the kernel evaluates with
+    /// compaction on).
+    pub target: [f64; 2],
+    pub valid_fraction: f64,
+    pub compaction: bool,
     /// Host time on per-chunk work (submitting, folding the device's statistics, reading and writing fields;
     /// not waiting), median over the runs (s).
     pub host_busy_s: f64,
@@ -70,12 +79,17 @@ pub struct SweepFigures {
 
 /// The paper's sweep on a `grid`² grid with A_F at the end of link 2.
 pub fn paper_spec(grid: usize) -> SweepSpec {
+    target_spec(grid, [0.0, 2.2])
+}
+
+/// [`paper_spec`] with another tip target.
+pub fn target_spec(grid: usize, target: [f64; 2]) -> SweepSpec {
     let model = Model::paper();
     let at = BodyPoint::end_of(&model, 1);
     let pi = std::f64::consts::PI;
     SweepSpec {
         model,
-        target: Vector2::new(0.0, 2.2),
+        target: Vector2::new(target[0], target[1]),
         grid: Grid {
             axes: vec![
                 Axis {
@@ -91,11 +105,12 @@ pub fn paper_spec(grid: usize) -> SweepSpec {
     }
 }
 
-/// What the runs of [`time_engine`] took: sorted wall times, the passes of the last run, and the sorted host
-/// busy and device wait times.
+/// What the runs of [`time_engine`] took: sorted wall times, the passes and valid cells of the last run, and the
+/// sorted host busy and device wait times.
 struct Timings {
     times: Vec<f64>,
     passes: usize,
+    valid: u64,
     host_busy: Vec<f64>,
     device: Vec<f64>,
 }
@@ -108,11 +123,12 @@ fn time_engine(
     repeat: usize,
 ) -> anyhow::Result<Timings> {
     run(warm, engine, &mut [], false)?;
-    let (mut host_busy, mut device) = (Vec::new(), Vec::new());
+    let (mut host_busy, mut device, mut valid) = (Vec::new(), Vec::new(), 0);
     let (times, passes) = timed(repeat, || {
         let r = run(spec, engine, &mut [], false)?;
         host_busy.push(r.host_busy_s);
         device.push(r.device_s);
+        valid = r.stat(0, 0, 0).valid;
         Ok(r.passes)
     })?;
     host_busy.sort_by(f64::total_cmp);
@@ -120,6 +136,7 @@ fn time_engine(
     Ok(Timings {
         times,
         passes,
+        valid,
         host_busy,
         device,
     })
@@ -130,10 +147,12 @@ impl SweepBench {
     pub fn run(&self, gpu: Option<&Gpu>) -> anyhow::Result<SweepFigures> {
         let gpu_figure = match gpu {
             Some(gpu) => {
-                let spec = paper_spec(self.grid);
+                let spec = target_spec(self.grid, self.target);
                 let mut engine = SweepKernel::new(gpu, &spec, false)?;
+                engine.compaction(self.compaction);
                 // warm-up: pipeline compilation and first dispatch
-                let t = time_engine(&mut engine, &spec, &paper_spec(64), self.repeat)?;
+                let warm = target_spec(64, self.target);
+                let t = time_engine(&mut engine, &spec, &warm, self.repeat)?;
                 let (times, passes) = (t.times, t.passes);
                 let configs = 2.0 * spec.cells() as f64;
                 let host_busy_s = median(&t.host_busy);
@@ -149,6 +168,9 @@ impl SweepBench {
                     elapsed_s: median(&times),
                     repeats: times.len(),
                     passes,
+                    target: self.target,
+                    valid_fraction: t.valid as f64 / spec.cells() as f64,
+                    compaction: self.compaction,
                 })
             }
             None => None,

@@ -81,6 +81,13 @@ pub struct BenchSweep {
     /// Skip the CPU path.
     #[arg(long)]
     pub no_cpu: bool,
+    /// Tip target X,Y of the benchmarked sweep (the paper's 0,2.2 puts 31 % of the cells in 𝒜, 0,3.9 about 1 %).
+    #[arg(long, allow_hyphen_values = true, default_value = "0,2.2",
+          value_parser = |s: &str| crate::sweep::config::parse_pair("target", s))]
+    pub target: [f64; 2],
+    /// Evaluate every cell on the GPU, inside 𝒜 or not (the one-pass kernel before compaction; for comparison).
+    #[arg(long)]
+    pub no_compaction: bool,
     /// Timed repetitions of each path; the figure is their median (this machine's speed varies run to run).
     #[arg(long, default_value_t = 5)]
     pub repeat: usize,
@@ -126,6 +133,8 @@ impl Bench {
                     cpu_grid: b.cpu_grid,
                     no_cpu: b.no_cpu,
                     repeat: b.repeat,
+                    target: b.target,
+                    compaction: !b.no_compaction,
                 };
                 let f = bench.run(gpu(&b.gpu_opts)?.as_ref())?;
                 print(b.json, &f, f.text())

@@ -38,6 +38,7 @@ pub fn kernel_source(kernel: &str, n: usize, consts: &[WgslConst]) -> String {
     format!("{header}\n{ARM_PRELUDE}\n{kernel}")
 }
 
+pub mod compact;
 pub mod heatmap;
 pub mod reduce;
 pub mod rollout;

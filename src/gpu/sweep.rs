@@ -8,6 +8,7 @@ use anyhow::{bail, Context};
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
+use super::compact::{self, CompactSlot};
 use super::reduce::{self, RedSlot};
 use super::Gpu;
 use crate::spec::{ChunkEngine, ChunkStat, Layout, SweepSpec};
@@ -82,14 +83,15 @@ pub const SLOTS: usize = 3;
 pub fn wgsl_constants() -> Vec<super::WgslConst> {
     let mut c = vec![("MAX_AXES", MAX_AXES as u32)];
     c.extend(reduce::WGSL_CONSTANTS);
+    c.extend(compact::WGSL_CONSTANTS);
     c
 }
 
-/// The shader text for an n-link arm (the sweep kernel and, after it, the reductions of `shaders/reduce.wgsl`),
-/// with the constants it shares with this file.
+/// The shader text for an n-link arm (the sweep kernel and, after it, the reductions of `shaders/reduce.wgsl` and
+/// the compaction of `shaders/compact.wgsl`), with the constants it shares with this file.
 pub fn specialise(n: usize) -> String {
     super::kernel_source(
-        &format!("{SHADER}\n{}", reduce::SHADER),
+        &format!("{SHADER}\n{}\n{}", reduce::SHADER, compact::SHADER),
         n,
         &wgsl_constants(),
     )
@@ -102,6 +104,8 @@ pub struct SweepKernel<'g> {
     pipeline: wgpu::ComputePipeline,
     /// The reductions' entry points ([`reduce::ENTRIES`]).
     reductions: Vec<wgpu::ComputePipeline>,
+    /// The compaction's entry points ([`compact::ENTRIES`]).
+    compaction: Vec<wgpu::ComputePipeline>,
     params: GpuSweepParams,
     /// [`SLOTS`] sets of buffers, so that one chunk computes while earlier ones are read and written.
     slots: Vec<Slot>,
@@ -109,6 +113,8 @@ pub struct SweepKernel<'g> {
     max_chunk: usize,
     /// Whether chunks are reduced on the device ([`SweepKernel::device_reductions`]).
     device_reduce: bool,
+    /// Whether only the cells of 𝒜 are evaluated ([`SweepKernel::compaction`]).
+    compact: bool,
 }
 
 /// The buffers of one chunk in flight.
@@ -119,6 +125,7 @@ struct Slot {
     staging: Option<wgpu::Buffer>,
     bind_group: wgpu::BindGroup,
     red: RedSlot,
+    cmp: CompactSlot,
     /// The chunk in flight in this slot.
     pending: Option<Pending>,
 }
@@ -184,12 +191,16 @@ impl Slot {
     /// staging copy) and their bind group.
     fn new(
         gpu: &Gpu,
-        pipelines: (&wgpu::ComputePipeline, &[wgpu::ComputePipeline]),
+        pipelines: (
+            &wgpu::ComputePipeline,
+            &[wgpu::ComputePipeline],
+            &[wgpu::ComputePipeline],
+        ),
         params: &GpuSweepParams,
         points_buf: &wgpu::Buffer,
         (max_chunk, layout): (usize, Layout),
     ) -> anyhow::Result<Slot> {
-        let (pipeline, reductions) = pipelines;
+        let (pipeline, reductions, compaction) = pipelines;
         let out_size = max_chunk as u64 * 4 * layout.fields() as u64;
         let dev = &gpu.device;
         let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -223,12 +234,19 @@ impl Slot {
             &[&params_buf, points_buf, &out_buf],
         )?;
         let red = RedSlot::new(gpu, reductions, &out_buf, max_chunk, layout.points)?;
+        let cmp = CompactSlot::new(
+            gpu,
+            compaction,
+            [&params_buf, points_buf, &out_buf],
+            max_chunk,
+        )?;
         Ok(Slot {
             params_buf,
             out_buf,
             staging,
             bind_group,
             red,
+            cmp,
             pending: None,
         })
     }
@@ -261,10 +279,15 @@ impl<'g> SweepKernel<'g> {
         // The reductions index `out` below fields × chunk_cells (their statistics map to the measure fields of
         // `n_points` points), `blocks` below blocks × statistics × RED_REC and `totals` below statistics ×
         // RED_REC, the sizes RedSlot gives them.
+        // The compaction indexes `flags` below chunk_cells, `counts` at most at the chunk's workgroup count,
+        // `list` below the number of flags set (≤ chunk_cells) and `args` below 3, the sizes CompactSlot gives
+        // them; the cells it hands `evaluate` are list entries, < chunk_cells.
         let mut entries = vec!["main"];
         entries.extend(reduce::ENTRIES);
+        entries.extend(compact::ENTRIES);
         let mut pipelines = unsafe { gpu.trusted_compute_pipelines("sweep", source, &entries)? };
         let pipeline = pipelines.remove(0);
+        let compaction = pipelines.split_off(reduce::ENTRIES.len());
         let reductions = pipelines;
         let params = params(spec, aux);
         let points: Vec<GpuPoint> = spec
@@ -288,7 +311,7 @@ impl<'g> SweepKernel<'g> {
             .map(|_| {
                 Slot::new(
                     gpu,
-                    (&pipeline, &reductions),
+                    (&pipeline, &reductions, &compaction),
                     &params,
                     &points_buf,
                     (max_chunk, layout),
@@ -299,11 +322,13 @@ impl<'g> SweepKernel<'g> {
             gpu,
             pipeline,
             reductions,
+            compaction,
             params,
             slots,
             layout,
             max_chunk,
             device_reduce: gpu.adapter.device_type != "Cpu",
+            compact: true,
         })
     }
 
@@ -314,6 +339,13 @@ impl<'g> SweepKernel<'g> {
     /// The summaries are the same bytes either way (`tests/device_reductions_match_the_host.rs`).
     pub fn device_reductions(&mut self, on: bool) {
         self.device_reduce = on;
+    }
+
+    /// Evaluate only the cells of 𝒜 (the default: a membership pass, a compaction and the measures on the
+    /// compacted cells, `shaders/compact.wgsl`) or every cell in one pass (`main`, the kernel before compaction;
+    /// kept to test that the two give the same bytes). The fields are the same either way.
+    pub fn compaction(&mut self, on: bool) {
+        self.compact = on;
     }
 
     /// Lowers the chunk size (cells per dispatch and readback), e.g. to test that chunking changes nothing.
@@ -382,7 +414,17 @@ impl ChunkEngine for SweepKernel<'_> {
         gpu.queue
             .write_buffer(&sl.params_buf, 0, bytemuck::bytes_of(&self.params));
         let size = (cells * self.layout.fields() * 4) as u64;
-        let mut enc = gpu.dispatch("sweep", &self.pipeline, &sl.bind_group, cells as u32);
+        let mut enc = if self.compact {
+            let mut enc = gpu
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("sweep"),
+                });
+            sl.cmp.record(gpu, &self.compaction, &mut enc, cells);
+            enc
+        } else {
+            gpu.dispatch("sweep", &self.pipeline, &sl.bind_group, cells as u32)
+        };
         let whole = start == 0 && cells == spec.cells();
         if self.device_reduce {
             sl.red
