@@ -56,8 +56,11 @@ fn compact_mark(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_work
         flags[cell] = 1u;
     } else {
         flags[cell] = 0u;
-        write_outside(cell, 0u);
-        write_outside(cell, 1u);
+        // compacted output: the columns past the listed cells are never read as cells
+        if (P.compact_out == 0u) {
+            write_outside(cell, 0u);
+            write_outside(cell, 1u);
+        }
     }
 }
 
@@ -141,5 +144,5 @@ fn compact_measure(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
         return;
     }
     let cell = list[i];
-    evaluate(cell, closure(cell));
+    evaluate(select(cell, i, P.compact_out != 0u), closure(cell));
 }

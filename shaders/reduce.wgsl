@@ -20,6 +20,13 @@ struct Red {
     points: u32,
     blocks: u32,
     inf_bits: u32,
+    // 1: `out` holds compacted columns (shaders/compact.wgsl: column i is the cell list[i], the chunk's cells of
+    // 𝒜 in ascending order, counts[blocks of CMP_BLOCK] of them): only those columns are reduced, and an argmin
+    // is the cell list[i] (ascending, so ties still go to the smallest cell)
+    compacted: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 @group(0) @binding(3) var<uniform> R: Red;
@@ -35,6 +42,22 @@ var<workgroup> w_arg: array<u32, WG>;
 var<workgroup> w_max: array<f32, WG>;
 var<workgroup> w_cnt: array<vec3<u32>, WG>;
 var<workgroup> w_within: atomic<u32>;
+
+// the columns to reduce: every cell of the chunk, or its listed cells of 𝒜
+fn red_columns() -> u32 {
+    if (R.compacted != 0u) {
+        return counts[(R.cells + CMP_BLOCK - 1u) / CMP_BLOCK];
+    }
+    return R.cells;
+}
+
+// the cell of column i
+fn red_cell(i: u32) -> u32 {
+    if (R.compacted != 0u && i != 0xffffffffu) {
+        return list[i];
+    }
+    return i;
+}
 
 // the field of statistic s (crate::spec::Layout::measure)
 fn stat_field(s: u32) -> u32 {
@@ -152,7 +175,7 @@ fn reduce_blocks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
     let inf = bitcast<f32>(R.inf_bits);
     let base = stat_field(s) * R.cells;
     let lo = blk * RED_BLOCK;
-    let hi = min(R.cells, lo + RED_BLOCK);
+    let hi = min(red_columns(), lo + RED_BLOCK);
     var mn = inf;
     var arg = 0xffffffffu;
     var mx = -inf;
@@ -198,7 +221,7 @@ fn reduce_blocks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
     if (lid == 0u) {
         let r = (s * R.blocks + blk) * RED_REC;
         blocks[r] = bitcast<u32>(w_min[0]);
-        blocks[r + 1u] = w_arg[0];
+        blocks[r + 1u] = red_cell(w_arg[0]);
         blocks[r + 2u] = bitcast<u32>(w_max[0]);
         blocks[r + 3u] = w_cnt[0].x;
         blocks[r + 4u] = w_cnt[0].y;
@@ -315,7 +338,7 @@ fn reduce_within(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
     let m = bitcast<f32>(atomicLoad(&totals[s * RED_REC]));
     let base = stat_field(s) * R.cells;
     let lo = blk * RED_BLOCK;
-    let hi = min(R.cells, lo + RED_BLOCK);
+    let hi = min(red_columns(), lo + RED_BLOCK);
     var n = 0u;
     for (var c = lo + lid; c < hi; c += WG) {
         if (within_1_2(out[base + c], m)) {

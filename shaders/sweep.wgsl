@@ -50,7 +50,8 @@ struct Params {
     write_aux: u32,
     tip_target: vec2<f32>,
     force_dir: vec2<f32>,
-    _pad1: u32,
+    // 1: the measures of the i-th cell of 𝒜 go to column i, not to the cell's own (shaders/compact.wgsl)
+    compact_out: u32,
     _pad2: u32,
     axes: array<Axis, MAX_AXES>,
     links: array<Link, MAX_LINKS>,
@@ -156,7 +157,8 @@ fn write_outside(cell: u32, br: u32) {
     }
 }
 
-// Every field of one cell, both branches (the outside values where the closure fails).
+// Every field of one cell, both branches (the outside values where the closure fails), into column `cell` of
+// each field.
 fn evaluate(cell: u32, cl: Closure) {
     let cells = P.chunk_cells;
     let n_meas = 10u * P.n_points;

@@ -101,7 +101,7 @@ fn rust_mirrors_match_naga_layout() {
         size_of::<GpuSweepParams>(),
         align_of::<GpuSweepParams>(),
         members!(GpuSweepParams: chunk_cells, n_points, payload, nan_bits, inf_bits, write_aux, tip_target,
-            force_dir, _pad1, _pad2, axes, links),
+            force_dir, compact_out, _pad2, axes, links),
     );
     use forcesweep::gpu::reduce::GpuRedParams;
     check(
@@ -110,7 +110,7 @@ fn rust_mirrors_match_naga_layout() {
         "Red",
         size_of::<GpuRedParams>(),
         align_of::<GpuRedParams>(),
-        members!(GpuRedParams: cells, points, blocks, inf_bits),
+        members!(GpuRedParams: cells, points, blocks, inf_bits, compacted, _pad0, _pad1, _pad2),
     );
     // uniform-buffer rules: array elements on 16-byte strides
     assert_eq!(size_of::<GpuAxis>() % 16, 0);
@@ -298,7 +298,12 @@ fn shared_constants_come_from_rust() {
         ];
         for (c, v) in shared.iter().chain(own) {
             assert_eq!(wgsl_u32(&module, c), Some(*v), "{name}: const {c}");
-            for text in [*file, gpu::ARM_PRELUDE, gpu::reduce::SHADER] {
+            for text in [
+                *file,
+                gpu::ARM_PRELUDE,
+                gpu::reduce::SHADER,
+                gpu::compact::SHADER,
+            ] {
                 assert!(
                     !text.contains(&format!("const {c}:"))
                         && !text.contains(&format!("const {c} ")),
@@ -319,7 +324,7 @@ fn shared_constants_come_from_rust() {
             }
         }
         assert!(computes > 0, "{name}: no compute entry point");
-        for text in [*file, gpu::reduce::SHADER] {
+        for text in [*file, gpu::reduce::SHADER, gpu::compact::SHADER] {
             for (at, _) in text.match_indices("@workgroup_size(") {
                 assert!(
                     text[at..].starts_with("@workgroup_size(WG)"),

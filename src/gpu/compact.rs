@@ -6,6 +6,8 @@
 //! (`tests/compacted_sweeps_match.rs`); only the arithmetic spent on cells outside 𝒜 goes. This file sizes the
 //! compaction's buffers, binds them and records its four passes.
 
+use anyhow::Context;
+
 use super::Gpu;
 
 /// The WGSL of the compaction (appended to the sweep kernel by [`super::sweep::specialise`]).
@@ -38,8 +40,8 @@ const BINDINGS: [&[u32]; 5] = [
 /// The compaction buffers of one chunk slot.
 pub struct CompactSlot {
     _flags: wgpu::Buffer,
-    _counts: wgpu::Buffer,
-    _list: wgpu::Buffer,
+    counts: wgpu::Buffer,
+    list: wgpu::Buffer,
     args: wgpu::Buffer,
     binds: Vec<wgpu::BindGroup>,
 }
@@ -63,13 +65,14 @@ impl CompactSlot {
             })
         };
         let none = wgpu::BufferUsages::empty();
+        let src = wgpu::BufferUsages::COPY_SRC;
         let flags = storage("compaction flags", max_chunk, none);
         let counts = storage(
             "compaction counts",
             max_chunk.div_ceil(CMP_BLOCK as usize) + 1,
-            none,
+            src,
         );
-        let list = storage("compaction list", max_chunk, none);
+        let list = storage("compaction list", max_chunk, src);
         let args = storage("compaction dispatch", 4, wgpu::BufferUsages::INDIRECT);
         let buffer = |b: u32| match b {
             0..=2 => sweep[b as usize],
@@ -100,11 +103,50 @@ impl CompactSlot {
             .collect::<anyhow::Result<Vec<_>>>()?;
         Ok(CompactSlot {
             _flags: flags,
-            _counts: counts,
-            _list: list,
+            counts,
+            list,
             args,
             binds,
         })
+    }
+
+    /// The buffers of the workgroup prefixes (and the count of cells in 𝒜) and of the list of those cells, which
+    /// the reductions of a compacted chunk read.
+    pub fn lists(&self) -> (&wgpu::Buffer, &wgpu::Buffer) {
+        (&self.counts, &self.list)
+    }
+
+    /// The chunk's cells of 𝒜 (indices in the chunk, ascending), once the chunk of `cells` cells recorded last in
+    /// this slot has run: read back for the host to scatter compacted columns to their cells.
+    pub fn read_list(&self, gpu: &Gpu, cells: usize) -> anyhow::Result<Vec<u32>> {
+        let at = cells.div_ceil(CMP_BLOCK as usize) as u64 * 4;
+        let size = 4 + cells as u64 * 4;
+        let read = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("compaction list readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("compaction list"),
+            });
+        enc.copy_buffer_to_buffer(&self.counts, at, &read, 0, 4);
+        enc.copy_buffer_to_buffer(&self.list, 0, &read, 4, size - 4);
+        let index = gpu.queue.submit([enc.finish()]);
+        let slice = read.slice(..);
+        gpu.map_read(&slice, index, "the compaction list")?;
+        let list = {
+            let view = slice
+                .get_mapped_range()
+                .context("reading the compaction list")?;
+            let words: &[u32] = bytemuck::cast_slice(&view);
+            let total = (words[0] as usize).min(cells);
+            words[1..1 + total].to_vec()
+        };
+        read.unmap();
+        Ok(list)
     }
 
     /// Records the four passes over a chunk of `cells` cells into `enc`, in one compute pass (the chunk's

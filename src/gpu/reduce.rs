@@ -35,6 +35,11 @@ pub struct GpuRedParams {
     pub points: u32,
     pub blocks: u32,
     pub inf_bits: u32,
+    /// 1: the output holds the compacted columns of the cells of 𝒜 ([`super::compact`]).
+    pub compacted: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
 }
 
 /// The reduction buffers of one chunk slot.
@@ -72,11 +77,12 @@ fn bind(
 }
 
 impl RedSlot {
-    /// Buffers for chunks of up to `max_chunk` cells with `points` force points, reading the sweep's `out`.
+    /// Buffers for chunks of up to `max_chunk` cells with `points` force points, reading the sweep's `out` and
+    /// the compaction's `counts` and `list` ([`super::compact::CompactSlot::lists`]).
     pub fn new(
         gpu: &Gpu,
         pipelines: &[wgpu::ComputePipeline],
-        out: &wgpu::Buffer,
+        (out, counts, list): (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer),
         max_chunk: usize,
         points: usize,
     ) -> anyhow::Result<RedSlot> {
@@ -115,13 +121,21 @@ impl RedSlot {
             })
         });
         let binds = vec![
-            bind(gpu, &pipelines[0], &[(2, out), (3, &params), (4, &blocks)])?,
+            bind(
+                gpu,
+                &pipelines[0],
+                &[(2, out), (3, &params), (4, &blocks), (7, counts), (8, list)],
+            )?,
             bind(
                 gpu,
                 &pipelines[1],
                 &[(3, &params), (4, &blocks), (5, &totals)],
             )?,
-            bind(gpu, &pipelines[2], &[(2, out), (3, &params), (5, &totals)])?,
+            bind(
+                gpu,
+                &pipelines[2],
+                &[(2, out), (3, &params), (5, &totals), (7, counts)],
+            )?,
         ];
         Ok(RedSlot {
             params,
@@ -137,13 +151,14 @@ impl RedSlot {
 
     /// Records the passes over a chunk of `cells` cells into `enc` (after the sweep's pass), and the copy of the
     /// totals to where they are read; the count of cells ≤ 1.2·min only with `within` (a chunk that is the whole
-    /// grid: otherwise its own minimum is not the one that counts, and [`RedSlot::recount`] counts later).
+    /// grid: otherwise its own minimum is not the one that counts, and [`RedSlot::recount`] counts later);
+    /// `compacted`: the chunk's output holds the compacted columns of its cells of 𝒜.
     pub fn record(
         &mut self,
         gpu: &Gpu,
         pipelines: &[wgpu::ComputePipeline],
         enc: &mut wgpu::CommandEncoder,
-        (cells, within): (usize, bool),
+        (cells, within, compacted): (usize, bool, bool),
     ) {
         let blocks = (cells as u32).div_ceil(RED_BLOCK);
         let p = GpuRedParams {
@@ -151,6 +166,8 @@ impl RedSlot {
             points: self.points,
             blocks,
             inf_bits: f32::INFINITY.to_bits(),
+            compacted: compacted as u32,
+            ..GpuRedParams::zeroed()
         };
         self.cells = cells as u32;
         gpu.queue

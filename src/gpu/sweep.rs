@@ -70,7 +70,8 @@ pub struct GpuSweepParams {
     pub write_aux: u32,
     pub tip_target: [f32; 2],
     pub force_dir: [f32; 2],
-    pub _pad1: u32,
+    /// 1: the measures of the i-th listed cell of 𝒜 go to column i ([`SweepKernel::compaction`]).
+    pub compact_out: u32,
     pub _pad2: u32,
     pub axes: [GpuAxis; MAX_AXES],
     pub links: [GpuLink; MAX_LINKS],
@@ -115,6 +116,8 @@ pub struct SweepKernel<'g> {
     device_reduce: bool,
     /// Whether only the cells of 𝒜 are evaluated ([`SweepKernel::compaction`]).
     compact: bool,
+    /// A compacted chunk's fields scattered to their cells, for a caller that reads them.
+    scattered: Vec<f32>,
 }
 
 /// The buffers of one chunk in flight.
@@ -233,12 +236,19 @@ impl Slot {
             &pipeline.get_bind_group_layout(0),
             &[&params_buf, points_buf, &out_buf],
         )?;
-        let red = RedSlot::new(gpu, reductions, &out_buf, max_chunk, layout.points)?;
         let cmp = CompactSlot::new(
             gpu,
             compaction,
             [&params_buf, points_buf, &out_buf],
             max_chunk,
+        )?;
+        let (counts, list) = cmp.lists();
+        let red = RedSlot::new(
+            gpu,
+            reductions,
+            (&out_buf, counts, list),
+            max_chunk,
+            layout.points,
         )?;
         Ok(Slot {
             params_buf,
@@ -329,6 +339,7 @@ impl<'g> SweepKernel<'g> {
             max_chunk,
             device_reduce: gpu.adapter.device_type != "Cpu",
             compact: true,
+            scattered: Vec::new(),
         })
     }
 
@@ -343,9 +354,17 @@ impl<'g> SweepKernel<'g> {
 
     /// Evaluate only the cells of 𝒜 (the default: a membership pass, a compaction and the measures on the
     /// compacted cells, `shaders/compact.wgsl`) or every cell in one pass (`main`, the kernel before compaction;
-    /// kept to test that the two give the same bytes). The fields are the same either way.
+    /// kept to test that the two give the same bytes). The fields are the same either way. Without the
+    /// auxiliary fields (no field files) the measures stay compacted on the device: the reductions run there on
+    /// the cells of 𝒜 alone, whatever [`SweepKernel::device_reductions`] says, and the fields are scattered to
+    /// their cells on the host only if a caller reads them ([`ChunkEngine::finish`]).
     pub fn compaction(&mut self, on: bool) {
         self.compact = on;
+    }
+
+    /// Whether the measures of a chunk stay in compacted columns (compaction on and no auxiliary fields).
+    fn compact_out(&self) -> bool {
+        self.compact && !self.layout.aux
     }
 
     /// Lowers the chunk size (cells per dispatch and readback), e.g. to test that chunking changes nothing.
@@ -409,6 +428,8 @@ impl ChunkEngine for SweepKernel<'_> {
             self.params.axes[k].start = *i as u32;
         }
         self.params.chunk_cells = cells as u32;
+        self.params.compact_out = self.compact_out() as u32;
+        let (compact_out, reduces) = (self.compact_out(), self.reduces());
         let gpu = self.gpu;
         let sl = &mut self.slots[slot];
         gpu.queue
@@ -426,14 +447,14 @@ impl ChunkEngine for SweepKernel<'_> {
             gpu.dispatch("sweep", &self.pipeline, &sl.bind_group, cells as u32)
         };
         let whole = start == 0 && cells == spec.cells();
-        if self.device_reduce {
+        if reduces {
             sl.red
-                .record(gpu, &self.reductions, &mut enc, (cells, whole));
+                .record(gpu, &self.reductions, &mut enc, (cells, whole, compact_out));
         }
         // the fields cross to the host only when they are written (the auxiliary fields are asked for then) or
         // reduced there
         let copied = match &sl.staging {
-            Some(staging) if self.layout.aux || !self.device_reduce => {
+            Some(staging) if self.layout.aux || !reduces => {
                 enc.copy_buffer_to_buffer(&sl.out_buf, 0, staging, 0, size);
                 true
             }
@@ -449,7 +470,7 @@ impl ChunkEngine for SweepKernel<'_> {
     }
 
     fn reduces(&self) -> bool {
-        self.device_reduce
+        self.device_reduce || self.compact_out()
     }
 
     fn chunk_stats(&mut self, slot: usize) -> anyhow::Result<Vec<ChunkStat>> {
@@ -479,17 +500,46 @@ impl ChunkEngine for SweepKernel<'_> {
         let gpu = self.gpu;
         let sl = &mut self.slots[slot];
         let Pending { index, cells, .. } = sl.pending.take().expect("finish() after submit()");
-        let size = (cells * self.layout.fields() * 4) as u64;
+        let fields = self.layout.fields();
+        let size = (cells * fields * 4) as u64;
         let read = sl.staging.as_ref().unwrap_or(&sl.out_buf);
         let slice = read.slice(..size);
         gpu.map_read(&slice, index, "sweep results")?;
+        let list = match self.compact && !self.layout.aux {
+            true => Some(sl.cmp.read_list(gpu, cells)?),
+            false => None,
+        };
         let result = {
             let view = slice
                 .get_mapped_range()
                 .context("reading the sweep results")?;
-            f(bytemuck::cast_slice(&view))
+            let data: &[f32] = bytemuck::cast_slice(&view);
+            match &list {
+                Some(list) => {
+                    scatter_columns(data, list, (cells, fields), &mut self.scattered);
+                    f(&self.scattered)
+                }
+                None => f(data),
+            }
         };
         read.unmap();
         result
+    }
+}
+
+/// The fields of a compacted chunk at their cells: column i of every field (of `cells` columns) to cell
+/// `list[i]`, NaN at the cells outside 𝒜 (what the kernel writes there when it does not compact).
+fn scatter_columns(
+    data: &[f32],
+    list: &[u32],
+    (cells, fields): (usize, usize),
+    out: &mut Vec<f32>,
+) {
+    out.clear();
+    out.resize(cells * fields, f32::NAN);
+    for (dst, src) in out.chunks_exact_mut(cells).zip(data.chunks_exact(cells)) {
+        for (&cell, &v) in list.iter().zip(src) {
+            dst[cell as usize] = v;
+        }
     }
 }
