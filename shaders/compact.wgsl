@@ -1,23 +1,26 @@
 // Stream compaction of a sweep chunk: only the cells of 𝒜 are evaluated. Appended to shaders/sweep.wgsl (it
 // uses that kernel's `P`, `out`, `closure`, `write_outside` and `evaluate`); the host side is src/gpu/compact.rs.
 //
-// Four entry points, dispatched in this order in the chunk's submission (instead of sweep.wgsl's `main`):
+// Five entry points, dispatched in this order in the chunk's submission (instead of sweep.wgsl's `main`):
 //   compact_mark    one invocation per cell: the closure alone (the free joints' kinematics and the two-link
-//                   cosine, |c| ≤ 1); a cell outside 𝒜 gets its outside values in `out` here (the very stores
-//                   `main` makes for it), `flags[cell]` says which, and each workgroup's count of cells inside
-//                   goes to `counts[workgroup]`;
-//   compact_scan    one workgroup: `counts` becomes the exclusive prefix sum of the workgroup counts, the total
-//                   goes to `counts[groups]` and the workgroups of the measures pass to `args` (an indirect
-//                   dispatch: the host never waits for the count);
-//   compact_scatter one invocation per cell: a cell inside 𝒜 writes its chunk index to `list[offset]`, where
-//                   offset is its workgroup's prefix plus the cells inside before it in the workgroup, so the
-//                   list is in ascending cell order whatever the scheduling (deterministic);
-//   compact_measure one invocation per listed cell: `evaluate` (the same function `main` calls) for cell
-//                   list[i], which writes its fields where `main` would have. The fields are therefore the same
-//                   bytes as without compaction, and the reductions and readback that follow are unchanged.
+//                   cosine, |c| ≤ 1) into `flags[cell]`; a cell outside 𝒜 gets its outside values in `out` here
+//                   (the very stores `main` makes for it), unless the output is compacted (below);
+//   compact_count   one invocation per block of CMP_BLOCK cells: the block's cells in 𝒜 into `counts[block]`;
+//   compact_scan    one workgroup: `counts` becomes the exclusive prefix sum of the block counts, the total goes
+//                   to `counts[blocks]` and the workgroups of the measures pass to `args` (an indirect dispatch:
+//                   the host never waits for the count);
+//   compact_scatter one invocation per block: the block's cells in 𝒜, in order, to `list` from the block's
+//                   prefix on, so the list is in ascending cell order whatever the scheduling (deterministic);
+//   compact_measure one invocation per listed cell: `evaluate` (the function `main` calls) for cell list[i].
+// With P.compact_out = 0 (field files are written) `evaluate` writes cell list[i]'s fields at its own column,
+// where `main` would have: the fields are the same bytes as without compaction, and the reductions and readback
+// that follow are unchanged. With P.compact_out = 1 (no field files) it writes them at column i: the first
+// counts[blocks] columns of each field hold the cells of 𝒜 in order, the reductions read those alone
+// (shaders/reduce.wgsl, `Red.compacted`), and the host scatters them to their cells only if it reads the fields.
 //
-// Workgroup w of the per-cell passes holds cells w·WG … w·WG + WG − 1 (w = wid.x + wid.y · nwg.x, the layout of
-// crate::gpu::Gpu::dispatch); `counts` holds one word per workgroup and the total.
+// No pass over cells has a workgroup barrier: lavapipe runs a workgroup with barriers as coroutines switched at
+// every barrier, which cost more than the whole measures pass (measured: a per-workgroup scan made the sweep
+// slower than evaluating every cell). Blocks are counted and scattered by one invocation each instead.
 
 @group(0) @binding(6) var<storage, read_write> flags: array<u32>;
 @group(0) @binding(7) var<storage, read_write> counts: array<u32>;

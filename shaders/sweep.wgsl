@@ -11,6 +11,10 @@
 // (b·points + k)·5 + [ψ⁺, ψ̄, ψ_F⁺, ψ_F̄, s] for branch b (0 = plus, 1 = minus) and point k; then, only when
 // `write_aux` is set, the auxiliary fields 10·points + 3b + [valid (1/0), q_{n−1}, q_n]. Cells outside 𝒜 get
 // NaN in every field but `valid`. Where J (or J H⁻¹ Jᵀ) is singular in f32, ψ and ψ_F are +inf; s is finite.
+//
+// `main` evaluates every cell in one pass; by default the host runs the passes of shaders/compact.wgsl instead,
+// which call `closure` on every cell and `evaluate` on the cells of 𝒜 alone (same bytes; with `compact_out` the
+// measures of the i-th cell of 𝒜 go to column i).
 
 const NF: u32 = N - 2u;      // free joints q1…q_{n−2}
 

@@ -1,10 +1,12 @@
 //! Host side of `shaders/compact.wgsl`: the sweep evaluates only the cells of 𝒜. A first pass decides membership
-//! (the two-link closure alone) and writes the outside values of the other cells, a prefix sum over the
-//! workgroups and a scatter compact the cells inside into an ascending list, and the measures pass runs on that
-//! list alone (an indirect dispatch sized on the device), writing every field where the one-pass kernel would.
-//! The fields, and so the reductions and the files, are the same bytes either way
-//! (`tests/compacted_sweeps_match.rs`); only the arithmetic spent on cells outside 𝒜 goes. This file sizes the
-//! compaction's buffers, binds them and records its four passes.
+//! (the two-link closure alone), a count per block of cells, a prefix sum over the blocks and a scatter compact
+//! the cells inside into an ascending list, and the measures pass runs on that list alone (an indirect dispatch
+//! sized on the device). With field files it writes every field where the one-pass kernel would (the first pass
+//! writes the outside values of the other cells); without, the measures stay in compacted columns and the
+//! reductions read those alone. Summaries and fields are the same bytes either way
+//! (`tests/compacted_sweeps_match.rs`); only the arithmetic (and, without field files, the stores and reads)
+//! spent on cells outside 𝒜 goes. This file sizes the compaction's buffers, binds them, records its five passes
+//! and reads the list back for the host.
 
 use anyhow::Context;
 
@@ -149,7 +151,7 @@ impl CompactSlot {
         Ok(list)
     }
 
-    /// Records the four passes over a chunk of `cells` cells into `enc`, in one compute pass (the chunk's
+    /// Records the five passes over a chunk of `cells` cells into `enc`, in one compute pass (the chunk's
     /// parameters must already be written).
     pub fn record(
         &self,

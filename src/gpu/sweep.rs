@@ -118,6 +118,8 @@ pub struct SweepKernel<'g> {
     compact: bool,
     /// A compacted chunk's fields scattered to their cells, for a caller that reads them.
     scattered: Vec<f32>,
+    /// Host time spent scattering them since [`ChunkEngine::take_host_s`] was last called.
+    scatter_s: f64,
 }
 
 /// The buffers of one chunk in flight.
@@ -340,6 +342,7 @@ impl<'g> SweepKernel<'g> {
             device_reduce: gpu.adapter.device_type != "Cpu",
             compact: true,
             scattered: Vec::new(),
+            scatter_s: 0.0,
         })
     }
 
@@ -489,6 +492,10 @@ impl ChunkEngine for SweepKernel<'_> {
         self.slots[slot].pending = None;
     }
 
+    fn take_host_s(&mut self) -> f64 {
+        std::mem::take(&mut self.scatter_s)
+    }
+
     /// Waits for the chunk in `slot` and hands its results to `f`, field-major: `data[field * cells + c]` in the
     /// order of [`Layout`].
     fn finish(
@@ -516,7 +523,9 @@ impl ChunkEngine for SweepKernel<'_> {
             let data: &[f32] = bytemuck::cast_slice(&view);
             match &list {
                 Some(list) => {
+                    let t = std::time::Instant::now();
                     scatter_columns(data, list, (cells, fields), &mut self.scattered);
+                    self.scatter_s += t.elapsed().as_secs_f64();
                     f(&self.scattered)
                 }
                 None => f(data),

@@ -88,7 +88,7 @@ fn paper_sweep(
     gpu: Option<&Gpu>,
 ) -> anyhow::Result<()> {
     std::fs::create_dir(dir)?;
-    let (result, _) = write_sweep(job, gpu, dir, true)?;
+    let (result, _, _) = write_sweep(job, gpu, dir, true)?;
     if result.stats.iter().all(|s| s.valid == 0) {
         return Err(InputError::new(
             key,

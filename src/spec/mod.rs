@@ -211,6 +211,13 @@ pub trait ChunkEngine {
     /// Frees `slot` after [`ChunkEngine::chunk_stats`] without reading its fields.
     fn release(&mut self, _slot: usize) {}
 
+    /// Host time (s) spent inside [`ChunkEngine::finish`] on the caller's behalf since the last call (a GPU
+    /// engine scattering compacted columns to their cells), so that the driver counts it as the host's work,
+    /// not as waiting for the device.
+    fn take_host_s(&mut self) -> f64 {
+        0.0
+    }
+
     /// Computes one chunk in slot 0 and hands it to `f` (for callers that need no overlap).
     fn compute(
         &mut self,

@@ -38,7 +38,7 @@ pub fn sweep_to_dir(
     crate::gpu::check_gpu_arm(gpu, job.spec.model.n(), &job.arm_spec)?;
     job.check_output(&job.out)?;
     let dir = AtomicDir::create(&job.out, overwrite)?;
-    let (result, device) = write_sweep(job, gpu, dir.path(), true)?;
+    let (result, device, (bytes, write_s)) = write_sweep(job, gpu, dir.path(), true)?;
     if result.stats.iter().all(|s| s.valid == 0) {
         let t = job.spec.target;
         bail!(
@@ -60,8 +60,17 @@ pub fn sweep_to_dir(
         None => {}
     }
     let out = dir.commit()?;
+    // the field files' rate: their bytes over the time in their writes (into the page cache, not synced)
+    let fields = match bytes {
+        0 => String::new(),
+        _ => format!(
+            ", fields {:.0} MB at {:.0} MB/s",
+            bytes as f64 / 1e6,
+            bytes as f64 / 1e6 / write_s.max(1e-9)
+        ),
+    };
     eprintln!(
-        "sweep: {} cells × 2 branches × {} point(s) in {:.2} s on {device} → {}",
+        "sweep: {} cells × 2 branches × {} point(s) in {:.2} s on {device}{fields} → {}",
         job.spec.cells(),
         job.spec.points.len(),
         result.elapsed_s,
@@ -126,14 +135,14 @@ fn write_inputs(job: &SweepJob, dir: &Path) -> anyhow::Result<()> {
     write_atomic(&dir.join("arm.toml"), job.spec.model.to_toml().as_bytes())
 }
 
-/// Runs `job` (on `gpu`, or the f64 reference) and writes its files into `dir`. Returns the result and the
-/// device's description.
+/// Runs `job` (on `gpu`, or the f64 reference) and writes its files into `dir`. Returns the result, the
+/// device's description and what the field files took ([`NpyFields::written`]: bytes, seconds of writes).
 pub fn write_sweep(
     job: &SweepJob,
     gpu: Option<&Gpu>,
     dir: &Path,
     show_progress: bool,
-) -> anyhow::Result<(SweepResult, String)> {
+) -> anyhow::Result<(SweepResult, String, (u64, f64))> {
     let mut writers = NpyFields::create(dir, &job.spec, &job.fields)?;
     let mut engine = super::sweep_engine(gpu, &job.spec, job.fields.any())?;
     let chunk = engine.max_chunk();
@@ -144,12 +153,13 @@ pub fn write_sweep(
     let result = crate::sweep::run(&job.spec, engine.as_mut(), &mut sinks, show_progress)?;
     drop(engine);
     let files = file_names(&writers);
+    let written = writers.written();
     writers.finish()?;
     summary(job, files, &result).write(dir)?;
     let run = run_record(gpu, result.elapsed_s, chunk, result.passes);
     run.write(dir)?;
     write_inputs(job, dir)?;
-    Ok((result, run.device))
+    Ok((result, run.device, written))
 }
 
 /// `forcesweep sweep --shard I/N`: computes shard `shard` of `job` into `job.out` (atomically): `shard.json`,

@@ -103,6 +103,7 @@ impl<'a, 'b> Reduction<'a, 'b> {
             inside += t1.elapsed().as_secs_f64();
             Ok(())
         })?;
+        let inside = inside + engine.take_host_s();
         self.host_s += inside;
         self.device_s += t.elapsed().as_secs_f64() - inside;
         Ok(())

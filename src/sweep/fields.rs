@@ -157,6 +157,10 @@ pub struct NpyFields {
     /// Reused per chunk: the valid masks and joints as they are written.
     scratch_valid: Vec<u8>,
     scratch_q: Vec<f32>,
+    /// Bytes of values written so far and the time spent writing them (forming the masks and joints and the
+    /// `write` calls into the page cache; not synced), for [`NpyFields::written`].
+    bytes: u64,
+    write_s: f64,
 }
 
 impl NpyFields {
@@ -193,6 +197,8 @@ impl NpyFields {
             files: Vec::new(),
             scratch_valid: Vec::new(),
             scratch_q: Vec::new(),
+            bytes: 0,
+            write_s: 0.0,
         };
         if !sel.any() {
             return Ok(out);
@@ -216,6 +222,12 @@ impl NpyFields {
             }
         }
         Ok(out)
+    }
+
+    /// The bytes of values written so far and the seconds spent writing them (the masks and joints formed and
+    /// every `write` call, into the page cache: the files are not synced).
+    pub fn written(&self) -> (u64, f64) {
+        (self.bytes, self.write_s)
     }
 
     /// Flushes and closes every file.
@@ -292,16 +304,20 @@ impl ChunkSink for NpyFields {
         cells: usize,
         data: &[f32],
     ) -> anyhow::Result<()> {
+        let t = std::time::Instant::now();
         let lay = spec.layout();
         for (b, (vw, qw)) in self.valid.iter_mut().zip(self.q.iter_mut()).enumerate() {
             chunk_valid(data, b, cells, lay, &mut self.scratch_valid);
             vw.write(&self.scratch_valid)?;
             chunk_q(spec, data, (b, start, cells), lay, &mut self.scratch_q);
             qw.write(&self.scratch_q)?;
+            self.bytes += (self.scratch_valid.len() + 4 * self.scratch_q.len()) as u64;
         }
         for (f, w) in self.measures.iter_mut() {
             w.write(&data[*f * cells..][..cells])?;
+            self.bytes += 4 * cells as u64;
         }
+        self.write_s += t.elapsed().as_secs_f64();
         Ok(())
     }
 }
