@@ -147,5 +147,9 @@ fn compact_measure(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
         return;
     }
     let cell = list[i];
-    evaluate(select(cell, i, P.compact_out != 0u), closure(cell));
+    var cl = closure(cell);
+    // listed because its closure holds (compact_mark computed the same `valid`): saying so lets the compiler drop
+    // the outside branch, which lavapipe would otherwise run masked for every cell
+    cl.valid = true;
+    evaluate(select(cell, i, P.compact_out != 0u), cl);
 }

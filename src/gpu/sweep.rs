@@ -135,11 +135,13 @@ struct Slot {
     pending: Option<Pending>,
 }
 
-/// A submitted chunk: the submission computing it, its size, and whether its fields were copied for reading.
+/// A submitted chunk: the submission computing it, its size, whether its fields were copied for reading, and
+/// whether its measures are in compacted columns ([`SweepKernel::compaction`]).
 struct Pending {
     index: wgpu::SubmissionIndex,
     cells: usize,
     copied: bool,
+    compacted: bool,
 }
 
 /// The largest chunk (cells, a multiple of the workgroup size) whose results fit one buffer of `gpu`.
@@ -349,7 +351,9 @@ impl<'g> SweepKernel<'g> {
     /// Reduce each chunk on the device (the default on a GPU, where the host would otherwise read every cell
     /// back and reduce it on a few cores) or on the host (the default on a CPU adapter such as lavapipe, where
     /// the "device" is the same cores: the reduction passes there read every field again and cost more than
-    /// the host's one pass; measured: 25.6 M/s host-reduced against 16–18 M/s device-reduced on a 2048² sweep).
+    /// the host's one pass; measured: 25.6 M/s host-reduced against 16–18 M/s device-reduced on a 2048² sweep,
+    /// before compaction). This applies to chunks whose fields are at their cells (field files, or compaction
+    /// off); compacted columns are always reduced on the device ([`SweepKernel::compaction`]).
     /// The summaries are the same bytes either way (`tests/device_reductions_match_the_host.rs`).
     pub fn device_reductions(&mut self, on: bool) {
         self.device_reduce = on;
@@ -365,7 +369,11 @@ impl<'g> SweepKernel<'g> {
         self.compact = on;
     }
 
-    /// Whether the measures of a chunk stay in compacted columns (compaction on and no auxiliary fields).
+    /// Whether the measures of a chunk stay in compacted columns (compaction on and no auxiliary fields); such a
+    /// chunk is reduced on the device, whatever the adapter (the host's reductions read cells, not columns; on
+    /// lavapipe, side by side, 2048² paper grid: 9.8–13.3 M/s reduced on the device from compacted columns
+    /// against 8.8–11.3 M/s with the fields at their cells reduced on the host, and 24–34 against 15–19 M/s on a
+    /// grid with 1 % of its cells in 𝒜).
     fn compact_out(&self) -> bool {
         self.compact && !self.layout.aux
     }
@@ -469,6 +477,7 @@ impl ChunkEngine for SweepKernel<'_> {
             index,
             cells,
             copied,
+            compacted: compact_out,
         });
     }
 
@@ -506,13 +515,18 @@ impl ChunkEngine for SweepKernel<'_> {
         self.ensure_copied(slot);
         let gpu = self.gpu;
         let sl = &mut self.slots[slot];
-        let Pending { index, cells, .. } = sl.pending.take().expect("finish() after submit()");
+        let Pending {
+            index,
+            cells,
+            compacted,
+            ..
+        } = sl.pending.take().expect("finish() after submit()");
         let fields = self.layout.fields();
         let size = (cells * fields * 4) as u64;
         let read = sl.staging.as_ref().unwrap_or(&sl.out_buf);
         let slice = read.slice(..size);
         gpu.map_read(&slice, index, "sweep results")?;
-        let list = match self.compact && !self.layout.aux {
+        let list = match compacted {
             true => Some(sl.cmp.read_list(gpu, cells)?),
             false => None,
         };
