@@ -48,12 +48,15 @@ pub struct GpuSweepFigure {
     pub target: [f64; 2],
     pub valid_fraction: f64,
     pub compaction: bool,
-    /// Host time on per-chunk work (submitting, folding the device's statistics, reading and writing fields;
-    /// not waiting), median over the runs (s).
+    /// Host time on per-chunk work (folding the device's statistics, reducing, reading and writing fields,
+    /// scattering compacted columns back to their cells when a caller reads them; not waiting, and not the
+    /// `submit` calls), median over the runs (s). With compaction every pass — membership, counts, prefix sum,
+    /// list, measures, reductions — is the device's.
     pub host_busy_s: f64,
     /// configurations / `host_busy_s`: the rate at which the host could feed an infinitely fast device.
     pub host_ceiling_configs_per_s: f64,
-    /// Time the host waited for the device's results, median over the runs (s).
+    /// Time in submissions and waiting for the device's results, median over the runs (s); on lavapipe the
+    /// device is the same cores and runs the passes inside the submission.
     pub device_s: f64,
 }
 
