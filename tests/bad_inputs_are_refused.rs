@@ -94,6 +94,11 @@ fn cases() -> Vec<Case> {
         ),
         case("bench repeat", "bench sweep --repeat 0", &["--repeat 0"]),
         case(
+            "bench target",
+            "bench sweep --target nan,2",
+            &["--target nan,2", "finite"],
+        ),
+        case(
             "paper grid",
             "paper --cpu --grid 1000000000 --out OUT",
             &["--grid 1000000000", "would write"],

@@ -207,11 +207,35 @@ fn fields_read_from_a_compacted_sweep_are_the_fields() {
     }
 }
 
+/// `bench sweep --target` beyond the arm's reach is refused, naming the target, instead of timing an empty 𝒜;
+/// the 1 % target is timed and says so.
+fn the_benchmark_refuses_an_empty_redundant_space() {
+    use forcesweep::bench::sweep::SweepBench;
+    let Some(gpu) = common::gpu() else { return };
+    let bench = |target| SweepBench {
+        grid: 64,
+        cpu_grid: 16,
+        no_cpu: true,
+        repeat: 1,
+        target,
+        compaction: true,
+    };
+    let err = bench([0.0, 9.0]).run(Some(&gpu)).unwrap_err();
+    let e = err
+        .downcast_ref::<forcesweep::util::InputError>()
+        .expect("an input error");
+    assert_eq!((e.key, e.value.as_str()), ("target", "0,9"), "{err}");
+    let f = bench([0.0, 3.9]).run(Some(&gpu)).unwrap().gpu.unwrap();
+    assert!(f.valid_fraction > 0.005 && f.valid_fraction < 0.02, "{f:?}");
+    assert!(f.compaction && f.target == [0.0, 3.9]);
+}
+
 common::test_main!(
     cpu: [],
     gpu: [
         compacted_sweeps_are_the_same_bytes_for_any_chunk_size,
         the_sparse_grid_has_one_percent_of_its_cells_in_a,
         fields_read_from_a_compacted_sweep_are_the_fields,
+        the_benchmark_refuses_an_empty_redundant_space,
     ],
 );

@@ -156,6 +156,15 @@ impl SweepBench {
                 // warm-up: pipeline compilation and first dispatch
                 let warm = target_spec(64, self.target);
                 let t = time_engine(&mut engine, &spec, &warm, self.repeat)?;
+                if t.valid == 0 {
+                    let [x, y] = self.target;
+                    return Err(crate::util::InputError::new(
+                        "target",
+                        format!("{x},{y}"),
+                        "no cell of the grid lies in the redundant space 𝒜: nothing to benchmark",
+                    )
+                    .into());
+                }
                 let (times, passes) = (t.times, t.passes);
                 let configs = 2.0 * spec.cells() as f64;
                 let host_busy_s = median(&t.host_busy);
