@@ -138,7 +138,7 @@ fn cases() -> Vec<Case> {
         // validations that compare nothing
         case(
             "validate nothing",
-            "validate --arms 0 --rollouts 0",
+            "validate --arms 0 --rollouts 0 --spatial-configs 0",
             &["--arms 0", "nothing would be compared"],
         ),
         case(
@@ -254,6 +254,106 @@ fn cases() -> Vec<Case> {
                 "no cell of the grid lies in the redundant space",
             ],
         ),
+        // spatial sweeps (URDF arms over the self-motion manifold)
+        case(
+            "urdf target of two numbers",
+            "sweep --cpu --arm panda --at panda_link4:0,0,0 --target 0.4,0.1 --out OUT",
+            &["--target 0.4,0.1", "expected 3 values"],
+        ),
+        case(
+            "urdf target missing",
+            "sweep --cpu --arm panda --at panda_link4:0,0,0 --out OUT",
+            &["--target", "required"],
+        ),
+        case(
+            "urdf target and pose",
+            "sweep --cpu --arm panda --at panda_link4:0,0,0 --target 0.4,0.1,0.5 --target-pose 0.4,0.1,0.5,0,0,0,1 --out OUT",
+            &["--target-pose 0.4,0.1,0.5,0,0,0,1", "not both"],
+        ),
+        case(
+            "urdf zero quaternion",
+            "sweep --cpu --arm panda --at panda_link4:0,0,0 --target-pose 0.4,0.1,0.5,0,0,0,0 --out OUT",
+            &["--target-pose 0.4,0.1,0.5,0,0,0,0", "non-zero"],
+        ),
+        case(
+            "urdf unknown link",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link99:0,0,0 --out OUT",
+            &["--at panda_link99:0,0,0", "no link"],
+        ),
+        case(
+            "urdf unknown free joint",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --free panda_joint9 --out OUT",
+            &["--free panda_joint9", "no moving joint"],
+        ),
+        case(
+            "urdf free joint twice",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --free panda_joint1,panda_joint1 --out OUT",
+            &["--free panda_joint1,panda_joint1", "named twice"],
+        ),
+        case(
+            "urdf too many free joints",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --free panda_joint1,panda_joint2,panda_joint3,panda_joint5,panda_joint6 --out OUT",
+            &["--free panda_joint1,panda_joint2,panda_joint3,panda_joint5,panda_joint6", "at most n − m = 4"],
+        ),
+        case(
+            "urdf grid counts",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --grid 4,4 --out OUT",
+            &["--grid 4,4", "give one count or 4"],
+        ),
+        case(
+            "urdf grid in memory",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --grid 1000 --out OUT",
+            &["--grid 1000", "in memory", "available"],
+        ),
+        case(
+            "urdf seeds on this disk",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --seeds 65536 --out OUT",
+            &["--seeds 65536", "would write", "free there"],
+        ),
+        case(
+            "urdf seeds 0",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --seeds 0 --out OUT",
+            &["--seeds 0", "give 1 to"],
+        ),
+        case(
+            "urdf limits",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --limits maybe --out OUT",
+            &["--limits maybe", "urdf or none"],
+        ),
+        case(
+            "urdf force direction",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --force-dir 0,0,0 --out OUT",
+            &["--force-dir 0,0,0", "non-zero"],
+        ),
+        case(
+            "urdf body 0",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --body 0 --out OUT",
+            &["--body 0", "points per link"],
+        ),
+        case(
+            "urdf range",
+            "sweep --cpu --arm panda --target 0.4,0.1,0.5 --at panda_link4:0,0,0 --range 0,1 --out OUT",
+            &["--range", "planar arms only"],
+        ),
+        case(
+            "urdf target out of reach",
+            "sweep --cpu --arm panda --target 5,5,5 --at panda_link4:0,0,0 --out OUT",
+            &["--target 5,5,5", "𝒜 is empty"],
+        ),
+        with_file(
+            case(
+                "render of a spatial sweep",
+                "render DIR --out OUT",
+                &["a URDF arm's sweep over its self-motion manifold", "sweep --png"],
+            ),
+            "summary.json",
+            "{\"kind\": \"manifold\"}".into(),
+        ),
+        case(
+            "planar free joints",
+            "sweep --cpu --target 0,2.2 --at 2:1.0 --free q1 --out OUT",
+            &["--free", "only for URDF arms"],
+        ),
         // messages and conventions
         case(
             "negative link read as a value",
@@ -293,6 +393,78 @@ fn cases() -> Vec<Case> {
             study("seed = 18446744073709551615", "position = 0.5\nonset = 0.2"),
         ),
     ];
+    let cap = "capability --cpu --at panda_link4:0,0,0 --samples 1000 --out OUT";
+    v.extend([
+        case(
+            "capability voxel zero",
+            &format!("{cap} --voxel 0"),
+            &["--voxel 0", "finite number > 0"],
+        ),
+        case(
+            "capability voxels past 2^32",
+            &format!("{cap} --voxel 1e-4"),
+            &["--voxel 0.0001", "more than 2³² − 1 voxels"],
+        ),
+        case(
+            "capability voxels past memory",
+            &format!("{cap} --voxel 0.002"),
+            &["--voxel 0.002", "in memory", "available"],
+        ),
+        case(
+            "capability samples past 2^32",
+            "capability --cpu --at panda_link4:0,0,0 --samples 5e9 --out OUT",
+            &["--samples 5e9", "2³² − 1"],
+        ),
+        case(
+            "capability samples not whole",
+            "capability --cpu --at panda_link4:0,0,0 --samples 1.5 --out OUT",
+            &["--samples 1.5", "whole number"],
+        ),
+        case(
+            "capability samples zero",
+            "capability --cpu --at panda_link4:0,0,0 --samples 0 --out OUT",
+            &["--samples 0", "from 1"],
+        ),
+        case(
+            "capability without a force point",
+            "capability --cpu --samples 10 --out OUT",
+            &["--at", "LINK:X,Y,Z"],
+        ),
+        case(
+            "capability unknown link",
+            "capability --cpu --at nolink:0,0,0 --samples 10 --out OUT",
+            &["--at nolink:0,0,0", "no link"],
+        ),
+        case(
+            "capability force on the base",
+            "capability --cpu --at panda_link0:0,0,0 --samples 10 --out OUT",
+            &["--at panda_link0:0,0,0", "fixed to the world"],
+        ),
+        case(
+            "capability planar arm",
+            "capability --cpu --arm paper --at 2:1.0 --samples 10 --out OUT",
+            &["--arm paper", "URDF arms"],
+        ),
+        case(
+            "capability slice axis",
+            &format!("{cap} --slice w=1"),
+            &["--slice w=1", "x, y or z"],
+        ),
+        case(
+            "capability slice outside",
+            &format!("{cap} --slice z=5"),
+            &["--slice z=5", "outside the voxel box"],
+        ),
+        with_file(
+            case(
+                "capability config key",
+                "capability --cpu --config DIR/c.toml --out OUT",
+                &["c.toml: line 1, bogus:", "unknown field"],
+            ),
+            "c.toml",
+            "bogus = 1\n".to_string(),
+        ),
+    ]);
     if common::gpu().is_some() {
         // on the GPU, the 16-link limit comes before any shader is compiled
         v.push(case(

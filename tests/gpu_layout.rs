@@ -251,6 +251,106 @@ fn stage_mirrors_match_naga_layout() {
     }
 }
 
+#[test]
+fn chain_stage_mirrors_match_naga_layout() {
+    use forcesweep::gpu::chain_stages::{
+        specialise, GpuChainStageIn, GpuChainStageOut, GpuChainStageParams,
+    };
+    macro_rules! members {
+        ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
+    }
+    let module = naga::front::wgsl::parse_str(&specialise(7, 3)).expect("chain_stages.wgsl parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    check(
+        &module,
+        &layouter,
+        "ChainStageParams",
+        size_of::<GpuChainStageParams>(),
+        align_of::<GpuChainStageParams>(),
+        members!(GpuChainStageParams: cases, _pad0, _pad1, _pad2),
+    );
+    check(
+        &module,
+        &layouter,
+        "ChainStageIn",
+        size_of::<GpuChainStageIn>(),
+        align_of::<GpuChainStageIn>(),
+        members!(GpuChainStageIn: q, v, m, offset, dir, body, _pad0, _pad1, _pad2),
+    );
+    check(
+        &module,
+        &layouter,
+        "ChainStageOut",
+        size_of::<GpuChainStageOut>(),
+        align_of::<GpuChainStageOut>(),
+        members!(GpuChainStageOut: pos, jt_lin, jt_ang, jf_lin, tip_rot, tip, point, measures, small, h, hinv_v),
+    );
+    // the spatial prelude validates for every chain size and both tasks
+    for n in 1..=MAX_LINKS {
+        for m in [3, 6] {
+            let module = naga::front::wgsl::parse_str(&specialise(n, m))
+                .unwrap_or_else(|e| panic!("chain_stages n = {n}, m = {m}: {e}"));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("chain_stages n = {n}, m = {m}: {e:?}"));
+        }
+    }
+}
+
+#[test]
+fn manifold_mirrors_match_naga_layout() {
+    use forcesweep::gpu::manifold::{
+        specialise, GpuManifoldJoint, GpuManifoldParams, GpuManifoldPoint,
+    };
+    macro_rules! members {
+        ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
+    }
+    let module = naga::front::wgsl::parse_str(&specialise(7, 3)).expect("manifold.wgsl parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    check(
+        &module,
+        &layouter,
+        "ManifoldParams",
+        size_of::<GpuManifoldParams>(),
+        align_of::<GpuManifoldParams>(),
+        members!(GpuManifoldParams: start, count, seeds, points, iterations, _pad0, _pad1, _pad2, newton, goal,
+            goal_rot, dir),
+    );
+    check(
+        &module,
+        &layouter,
+        "ManifoldJoint",
+        size_of::<GpuManifoldJoint>(),
+        align_of::<GpuManifoldJoint>(),
+        members!(GpuManifoldJoint: free, count, offset, column),
+    );
+    check(
+        &module,
+        &layouter,
+        "ManifoldPoint",
+        size_of::<GpuManifoldPoint>(),
+        align_of::<GpuManifoldPoint>(),
+        members!(GpuManifoldPoint: offset, body),
+    );
+    for n in 1..=MAX_LINKS {
+        for m in [3, 6] {
+            let module = naga::front::wgsl::parse_str(&specialise(n, m))
+                .unwrap_or_else(|e| panic!("manifold n = {n}, m = {m}: {e}"));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("manifold n = {n}, m = {m}: {e:?}"));
+        }
+    }
+}
+
 /// The value of the module-scope constant `name`, as naga evaluates it.
 fn wgsl_u32(module: &naga::Module, name: &str) -> Option<u32> {
     let (_, c) = module
@@ -382,4 +482,40 @@ fn shared_constants_come_from_rust() {
         }
         ref other => panic!("HeatParams.levels is {other:?}"),
     }
+}
+
+#[test]
+fn capability_mirrors_match_naga_layout() {
+    use forcesweep::gpu::capability::{specialise, GpuCapParams};
+    macro_rules! members {
+        ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
+    }
+    let module = naga::front::wgsl::parse_str(&specialise(7)).expect("capability.wgsl parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    check(
+        &module,
+        &layouter,
+        "CapParams",
+        size_of::<GpuCapParams>(),
+        align_of::<GpuCapParams>(),
+        members!(GpuCapParams: start, count, voxels, body, nx, ny, nz, _pad0, origin, offset, lo, hi, mult),
+    );
+    // uniform-buffer rules: the per-joint arrays on 16-byte strides
+    assert_eq!(offset_of!(GpuCapParams, lo) % 16, 0);
+    // the kernel validates for every chain size, with the constant NONE the host writes
+    for n in 1..=MAX_LINKS {
+        let src = specialise(n);
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("capability n = {n}: {e}"));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("capability n = {n}: {e:?}"));
+        assert_eq!(wgsl_u32(&module, "NONE"), Some(u32::MAX));
+        assert_eq!(wgsl_u32(&module, "N"), Some(n as u32));
+    }
+    assert!(!forcesweep::gpu::capability::SHADER.contains("const NONE"));
 }

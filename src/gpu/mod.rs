@@ -38,8 +38,12 @@ pub fn kernel_source(kernel: &str, n: usize, consts: &[WgslConst]) -> String {
     format!("{header}\n{ARM_PRELUDE}\n{kernel}")
 }
 
+pub mod capability;
+pub mod chain;
+pub mod chain_stages;
 pub mod compact;
 pub mod heatmap;
+pub mod manifold;
 pub mod reduce;
 pub mod rollout;
 pub mod stages;
