@@ -11,6 +11,10 @@
 // (b·points + k)·5 + [ψ⁺, ψ̄, ψ_F⁺, ψ_F̄, s] for branch b (0 = plus, 1 = minus) and point k; then, only when
 // `write_aux` is set, the auxiliary fields 10·points + 3b + [valid (1/0), q_{n−1}, q_n]. Cells outside 𝒜 get
 // NaN in every field but `valid`. Where J (or J H⁻¹ Jᵀ) is singular in f32, ψ and ψ_F are +inf; s is finite.
+//
+// `main` evaluates every cell in one pass; by default the host runs the passes of shaders/compact.wgsl instead,
+// which call `closure` on every cell and `evaluate` on the cells of 𝒜 alone (same bytes; with `compact_out` the
+// measures of the i-th cell of 𝒜 go to column i).
 
 const NF: u32 = N - 2u;      // free joints q1…q_{n−2}
 
@@ -50,7 +54,8 @@ struct Params {
     write_aux: u32,
     tip_target: vec2<f32>,
     force_dir: vec2<f32>,
-    _pad1: u32,
+    // 1: the measures of the i-th cell of 𝒜 go to column i, not to the cell's own (shaders/compact.wgsl)
+    compact_out: u32,
     _pad2: u32,
     axes: array<Axis, MAX_AXES>,
     links: array<Link, MAX_LINKS>,
@@ -85,15 +90,19 @@ fn grid_value(k: u32, i: u32) -> f32 {
     return a.lo + f32(i) * a.step;
 }
 
-@compute @workgroup_size(WG)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let cell = gid.x + gid.y * nwg.x * WG;
-    let cells = P.chunk_cells;
-    if (cell >= cells) {
-        return;
-    }
-    let n_meas = 10u * P.n_points;
+// The free joints of a cell and the two-link closure of the last two (crate::cpu::ik::solve_last_two): whether
+// the cell lies in 𝒜 and what the branches need. Leaves the free part's kinematics in the scratch p and e.
+struct Closure {
+    valid: bool,
+    cc: f32,
+    s_abs: f32,
+    dist: f32,
+    rhat: vec2<f32>,
+    base: vec2<f32>,
+    e_base: vec2<f32>,
+}
 
+fn closure(cell: u32) -> Closure {
     // free joints: the chunk's start multi-index plus this cell's offset, in mixed radix (C order)
     var qf: array<f32, N>;
     var rest = cell;
@@ -135,18 +144,42 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (dist > 0.0) {
         rhat = r / dist;
     }
+    return Closure(valid, cc, s_abs, dist, rhat, base, e_base);
+}
+
+// What a cell outside 𝒜 gets in the fields of branch br: NaN, and valid = 0 with NaN joints.
+fn write_outside(cell: u32, br: u32) {
+    let cells = P.chunk_cells;
+    for (var f = 0u; f < 5u * P.n_points; f++) {
+        out[(br * 5u * P.n_points + f) * cells + cell] = nan();
+    }
+    if (P.write_aux != 0u) {
+        let fa = 10u * P.n_points + 3u * br;
+        out[fa * cells + cell] = 0.0;
+        out[(fa + 1u) * cells + cell] = nan();
+        out[(fa + 2u) * cells + cell] = nan();
+    }
+}
+
+// Every field of one cell, both branches (the outside values where the closure fails), into column `cell` of
+// each field.
+fn evaluate(cell: u32, cl: Closure) {
+    let cells = P.chunk_cells;
+    let n_meas = 10u * P.n_points;
+    let valid = cl.valid;
+    let cc = cl.cc;
+    let s_abs = cl.s_abs;
+    let dist = cl.dist;
+    let rhat = cl.rhat;
+    let base = cl.base;
+    let e_base = cl.e_base;
+    let la = P.links[N - 2u].length;
+    let lb = P.links[N - 1u].length;
 
     for (var br = 0u; br < 2u; br++) {
         let fa = n_meas + 3u * br;
         if (!valid) {
-            for (var f = 0u; f < 5u * P.n_points; f++) {
-                out[(br * 5u * P.n_points + f) * cells + cell] = nan();
-            }
-            if (P.write_aux != 0u) {
-                out[fa * cells + cell] = 0.0;
-                out[(fa + 1u) * cells + cell] = nan();
-                out[(fa + 2u) * cells + cell] = nan();
-            }
+            write_outside(cell, br);
             continue;
         }
         let sgn = select(-1.0, 1.0, br == 0u);
@@ -213,4 +246,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             out[(fb + 4u) * cells + cell] = s;
         }
     }
+}
+
+// One invocation per cell of the chunk (the path without compaction: every cell evaluated, inside 𝒜 or not).
+@compute @workgroup_size(WG)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let cell = gid.x + gid.y * nwg.x * WG;
+    if (cell >= P.chunk_cells) {
+        return;
+    }
+    evaluate(cell, closure(cell));
 }

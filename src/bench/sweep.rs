@@ -26,6 +26,10 @@ pub struct SweepBench {
     pub no_cpu: bool,
     /// Timed repetitions of each path.
     pub repeat: usize,
+    /// Tip target of the sweep (the paper's is 0, 2.2).
+    pub target: [f64; 2],
+    /// Whether the GPU evaluates only the cells of 𝒜 ([`SweepKernel::compaction`]).
+    pub compaction: bool,
 }
 
 /// The GPU figure.
@@ -39,12 +43,20 @@ pub struct GpuSweepFigure {
     pub grid: usize,
     pub passes: usize,
     pub repeats: usize,
-    /// Host time on per-chunk work (submitting, folding the device's statistics, reading and writing fields;
-    /// not waiting), median over the runs (s).
+    /// The sweep's tip target and the share of its cells that lie in 𝒜 (the cells the kernel evaluates with
+    /// compaction on).
+    pub target: [f64; 2],
+    pub valid_fraction: f64,
+    pub compaction: bool,
+    /// Host time on per-chunk work (folding the device's statistics, reducing, reading and writing fields,
+    /// scattering compacted columns back to their cells when a caller reads them; not waiting, and not the
+    /// `submit` calls), median over the runs (s). With compaction every pass — membership, counts, prefix sum,
+    /// list, measures, reductions — is the device's.
     pub host_busy_s: f64,
     /// configurations / `host_busy_s`: the rate at which the host could feed an infinitely fast device.
     pub host_ceiling_configs_per_s: f64,
-    /// Time the host waited for the device's results, median over the runs (s).
+    /// Time in submissions and waiting for the device's results, median over the runs (s); on lavapipe the
+    /// device is the same cores and runs the passes inside the submission.
     pub device_s: f64,
 }
 
@@ -70,12 +82,17 @@ pub struct SweepFigures {
 
 /// The paper's sweep on a `grid`² grid with A_F at the end of link 2.
 pub fn paper_spec(grid: usize) -> SweepSpec {
+    target_spec(grid, [0.0, 2.2])
+}
+
+/// [`paper_spec`] with another tip target.
+pub fn target_spec(grid: usize, target: [f64; 2]) -> SweepSpec {
     let model = Model::paper();
     let at = BodyPoint::end_of(&model, 1);
     let pi = std::f64::consts::PI;
     SweepSpec {
         model,
-        target: Vector2::new(0.0, 2.2),
+        target: Vector2::new(target[0], target[1]),
         grid: Grid {
             axes: vec![
                 Axis {
@@ -91,11 +108,12 @@ pub fn paper_spec(grid: usize) -> SweepSpec {
     }
 }
 
-/// What the runs of [`time_engine`] took: sorted wall times, the passes of the last run, and the sorted host
-/// busy and device wait times.
+/// What the runs of [`time_engine`] took: sorted wall times, the passes and valid cells of the last run, and the
+/// sorted host busy and device wait times.
 struct Timings {
     times: Vec<f64>,
     passes: usize,
+    valid: u64,
     host_busy: Vec<f64>,
     device: Vec<f64>,
 }
@@ -108,11 +126,12 @@ fn time_engine(
     repeat: usize,
 ) -> anyhow::Result<Timings> {
     run(warm, engine, &mut [], false)?;
-    let (mut host_busy, mut device) = (Vec::new(), Vec::new());
+    let (mut host_busy, mut device, mut valid) = (Vec::new(), Vec::new(), 0);
     let (times, passes) = timed(repeat, || {
         let r = run(spec, engine, &mut [], false)?;
         host_busy.push(r.host_busy_s);
         device.push(r.device_s);
+        valid = r.stat(0, 0, 0).valid;
         Ok(r.passes)
     })?;
     host_busy.sort_by(f64::total_cmp);
@@ -120,6 +139,7 @@ fn time_engine(
     Ok(Timings {
         times,
         passes,
+        valid,
         host_busy,
         device,
     })
@@ -130,10 +150,21 @@ impl SweepBench {
     pub fn run(&self, gpu: Option<&Gpu>) -> anyhow::Result<SweepFigures> {
         let gpu_figure = match gpu {
             Some(gpu) => {
-                let spec = paper_spec(self.grid);
+                let spec = target_spec(self.grid, self.target);
                 let mut engine = SweepKernel::new(gpu, &spec, false)?;
+                engine.compaction(self.compaction);
                 // warm-up: pipeline compilation and first dispatch
-                let t = time_engine(&mut engine, &spec, &paper_spec(64), self.repeat)?;
+                let warm = target_spec(64, self.target);
+                let t = time_engine(&mut engine, &spec, &warm, self.repeat)?;
+                if t.valid == 0 {
+                    let [x, y] = self.target;
+                    return Err(crate::util::InputError::new(
+                        "target",
+                        format!("{x},{y}"),
+                        "no cell of the grid lies in the redundant space 𝒜: nothing to benchmark",
+                    )
+                    .into());
+                }
                 let (times, passes) = (t.times, t.passes);
                 let configs = 2.0 * spec.cells() as f64;
                 let host_busy_s = median(&t.host_busy);
@@ -149,6 +180,9 @@ impl SweepBench {
                     elapsed_s: median(&times),
                     repeats: times.len(),
                     passes,
+                    target: self.target,
+                    valid_fraction: t.valid as f64 / spec.cells() as f64,
+                    compaction: self.compaction,
                 })
             }
             None => None,

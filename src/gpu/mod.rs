@@ -41,6 +41,7 @@ pub fn kernel_source(kernel: &str, n: usize, consts: &[WgslConst]) -> String {
 pub mod capability;
 pub mod chain;
 pub mod chain_stages;
+pub mod compact;
 pub mod heatmap;
 pub mod manifold;
 pub mod reduce;

@@ -8,6 +8,7 @@ use anyhow::{bail, Context};
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
+use super::compact::{self, CompactSlot};
 use super::reduce::{self, RedSlot};
 use super::Gpu;
 use crate::spec::{ChunkEngine, ChunkStat, Layout, SweepSpec};
@@ -69,7 +70,8 @@ pub struct GpuSweepParams {
     pub write_aux: u32,
     pub tip_target: [f32; 2],
     pub force_dir: [f32; 2],
-    pub _pad1: u32,
+    /// 1: the measures of the i-th listed cell of 𝒜 go to column i ([`SweepKernel::compaction`]).
+    pub compact_out: u32,
     pub _pad2: u32,
     pub axes: [GpuAxis; MAX_AXES],
     pub links: [GpuLink; MAX_LINKS],
@@ -82,14 +84,15 @@ pub const SLOTS: usize = 3;
 pub fn wgsl_constants() -> Vec<super::WgslConst> {
     let mut c = vec![("MAX_AXES", MAX_AXES as u32)];
     c.extend(reduce::WGSL_CONSTANTS);
+    c.extend(compact::WGSL_CONSTANTS);
     c
 }
 
-/// The shader text for an n-link arm (the sweep kernel and, after it, the reductions of `shaders/reduce.wgsl`),
-/// with the constants it shares with this file.
+/// The shader text for an n-link arm (the sweep kernel and, after it, the reductions of `shaders/reduce.wgsl` and
+/// the compaction of `shaders/compact.wgsl`), with the constants it shares with this file.
 pub fn specialise(n: usize) -> String {
     super::kernel_source(
-        &format!("{SHADER}\n{}", reduce::SHADER),
+        &format!("{SHADER}\n{}\n{}", reduce::SHADER, compact::SHADER),
         n,
         &wgsl_constants(),
     )
@@ -102,6 +105,8 @@ pub struct SweepKernel<'g> {
     pipeline: wgpu::ComputePipeline,
     /// The reductions' entry points ([`reduce::ENTRIES`]).
     reductions: Vec<wgpu::ComputePipeline>,
+    /// The compaction's entry points ([`compact::ENTRIES`]).
+    compaction: Vec<wgpu::ComputePipeline>,
     params: GpuSweepParams,
     /// [`SLOTS`] sets of buffers, so that one chunk computes while earlier ones are read and written.
     slots: Vec<Slot>,
@@ -109,6 +114,12 @@ pub struct SweepKernel<'g> {
     max_chunk: usize,
     /// Whether chunks are reduced on the device ([`SweepKernel::device_reductions`]).
     device_reduce: bool,
+    /// Whether only the cells of 𝒜 are evaluated ([`SweepKernel::compaction`]).
+    compact: bool,
+    /// A compacted chunk's fields scattered to their cells, for a caller that reads them.
+    scattered: Vec<f32>,
+    /// Host time spent scattering them since [`ChunkEngine::take_host_s`] was last called.
+    scatter_s: f64,
 }
 
 /// The buffers of one chunk in flight.
@@ -119,15 +130,18 @@ struct Slot {
     staging: Option<wgpu::Buffer>,
     bind_group: wgpu::BindGroup,
     red: RedSlot,
+    cmp: CompactSlot,
     /// The chunk in flight in this slot.
     pending: Option<Pending>,
 }
 
-/// A submitted chunk: the submission computing it, its size, and whether its fields were copied for reading.
+/// A submitted chunk: the submission computing it, its size, whether its fields were copied for reading, and
+/// whether its measures are in compacted columns ([`SweepKernel::compaction`]).
 struct Pending {
     index: wgpu::SubmissionIndex,
     cells: usize,
     copied: bool,
+    compacted: bool,
 }
 
 /// The largest chunk (cells, a multiple of the workgroup size) whose results fit one buffer of `gpu`.
@@ -184,12 +198,16 @@ impl Slot {
     /// staging copy) and their bind group.
     fn new(
         gpu: &Gpu,
-        pipelines: (&wgpu::ComputePipeline, &[wgpu::ComputePipeline]),
+        pipelines: (
+            &wgpu::ComputePipeline,
+            &[wgpu::ComputePipeline],
+            &[wgpu::ComputePipeline],
+        ),
         params: &GpuSweepParams,
         points_buf: &wgpu::Buffer,
         (max_chunk, layout): (usize, Layout),
     ) -> anyhow::Result<Slot> {
-        let (pipeline, reductions) = pipelines;
+        let (pipeline, reductions, compaction) = pipelines;
         let out_size = max_chunk as u64 * 4 * layout.fields() as u64;
         let dev = &gpu.device;
         let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -222,13 +240,27 @@ impl Slot {
             &pipeline.get_bind_group_layout(0),
             &[&params_buf, points_buf, &out_buf],
         )?;
-        let red = RedSlot::new(gpu, reductions, &out_buf, max_chunk, layout.points)?;
+        let cmp = CompactSlot::new(
+            gpu,
+            compaction,
+            [&params_buf, points_buf, &out_buf],
+            max_chunk,
+        )?;
+        let (counts, list) = cmp.lists();
+        let red = RedSlot::new(
+            gpu,
+            reductions,
+            (&out_buf, counts, list),
+            max_chunk,
+            layout.points,
+        )?;
         Ok(Slot {
             params_buf,
             out_buf,
             staging,
             bind_group,
             red,
+            cmp,
             pending: None,
         })
     }
@@ -261,10 +293,15 @@ impl<'g> SweepKernel<'g> {
         // The reductions index `out` below fields × chunk_cells (their statistics map to the measure fields of
         // `n_points` points), `blocks` below blocks × statistics × RED_REC and `totals` below statistics ×
         // RED_REC, the sizes RedSlot gives them.
+        // The compaction indexes `flags` below chunk_cells, `counts` at most at the chunk's workgroup count,
+        // `list` below the number of flags set (≤ chunk_cells) and `args` below 3, the sizes CompactSlot gives
+        // them; the cells it hands `evaluate` are list entries, < chunk_cells.
         let mut entries = vec!["main"];
         entries.extend(reduce::ENTRIES);
+        entries.extend(compact::ENTRIES);
         let mut pipelines = unsafe { gpu.trusted_compute_pipelines("sweep", source, &entries)? };
         let pipeline = pipelines.remove(0);
+        let compaction = pipelines.split_off(reduce::ENTRIES.len());
         let reductions = pipelines;
         let params = params(spec, aux);
         let points: Vec<GpuPoint> = spec
@@ -288,7 +325,7 @@ impl<'g> SweepKernel<'g> {
             .map(|_| {
                 Slot::new(
                     gpu,
-                    (&pipeline, &reductions),
+                    (&pipeline, &reductions, &compaction),
                     &params,
                     &points_buf,
                     (max_chunk, layout),
@@ -299,21 +336,46 @@ impl<'g> SweepKernel<'g> {
             gpu,
             pipeline,
             reductions,
+            compaction,
             params,
             slots,
             layout,
             max_chunk,
             device_reduce: gpu.adapter.device_type != "Cpu",
+            compact: true,
+            scattered: Vec::new(),
+            scatter_s: 0.0,
         })
     }
 
     /// Reduce each chunk on the device (the default on a GPU, where the host would otherwise read every cell
     /// back and reduce it on a few cores) or on the host (the default on a CPU adapter such as lavapipe, where
     /// the "device" is the same cores: the reduction passes there read every field again and cost more than
-    /// the host's one pass; measured: 25.6 M/s host-reduced against 16–18 M/s device-reduced on a 2048² sweep).
+    /// the host's one pass; measured: 25.6 M/s host-reduced against 16–18 M/s device-reduced on a 2048² sweep,
+    /// before compaction). This applies to chunks whose fields are at their cells (field files, or compaction
+    /// off); compacted columns are always reduced on the device ([`SweepKernel::compaction`]).
     /// The summaries are the same bytes either way (`tests/device_reductions_match_the_host.rs`).
     pub fn device_reductions(&mut self, on: bool) {
         self.device_reduce = on;
+    }
+
+    /// Evaluate only the cells of 𝒜 (the default: a membership pass, a compaction and the measures on the
+    /// compacted cells, `shaders/compact.wgsl`) or every cell in one pass (`main`, the kernel before compaction;
+    /// kept to test that the two give the same bytes). The fields are the same either way. Without the
+    /// auxiliary fields (no field files) the measures stay compacted on the device: the reductions run there on
+    /// the cells of 𝒜 alone, whatever [`SweepKernel::device_reductions`] says, and the fields are scattered to
+    /// their cells on the host only if a caller reads them ([`ChunkEngine::finish`]).
+    pub fn compaction(&mut self, on: bool) {
+        self.compact = on;
+    }
+
+    /// Whether the measures of a chunk stay in compacted columns (compaction on and no auxiliary fields); such a
+    /// chunk is reduced on the device, whatever the adapter (the host's reductions read cells, not columns; on
+    /// lavapipe, side by side, 2048² paper grid: 9.8–13.3 M/s reduced on the device from compacted columns
+    /// against 8.8–11.3 M/s with the fields at their cells reduced on the host, and 24–34 against 15–19 M/s on a
+    /// grid with 1 % of its cells in 𝒜).
+    fn compact_out(&self) -> bool {
+        self.compact && !self.layout.aux
     }
 
     /// Lowers the chunk size (cells per dispatch and readback), e.g. to test that chunking changes nothing.
@@ -377,21 +439,33 @@ impl ChunkEngine for SweepKernel<'_> {
             self.params.axes[k].start = *i as u32;
         }
         self.params.chunk_cells = cells as u32;
+        self.params.compact_out = self.compact_out() as u32;
+        let (compact_out, reduces) = (self.compact_out(), self.reduces());
         let gpu = self.gpu;
         let sl = &mut self.slots[slot];
         gpu.queue
             .write_buffer(&sl.params_buf, 0, bytemuck::bytes_of(&self.params));
         let size = (cells * self.layout.fields() * 4) as u64;
-        let mut enc = gpu.dispatch("sweep", &self.pipeline, &sl.bind_group, cells as u32);
+        let mut enc = if self.compact {
+            let mut enc = gpu
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("sweep"),
+                });
+            sl.cmp.record(gpu, &self.compaction, &mut enc, cells);
+            enc
+        } else {
+            gpu.dispatch("sweep", &self.pipeline, &sl.bind_group, cells as u32)
+        };
         let whole = start == 0 && cells == spec.cells();
-        if self.device_reduce {
+        if reduces {
             sl.red
-                .record(gpu, &self.reductions, &mut enc, (cells, whole));
+                .record(gpu, &self.reductions, &mut enc, (cells, whole, compact_out));
         }
         // the fields cross to the host only when they are written (the auxiliary fields are asked for then) or
         // reduced there
         let copied = match &sl.staging {
-            Some(staging) if self.layout.aux || !self.device_reduce => {
+            Some(staging) if self.layout.aux || !reduces => {
                 enc.copy_buffer_to_buffer(&sl.out_buf, 0, staging, 0, size);
                 true
             }
@@ -403,11 +477,12 @@ impl ChunkEngine for SweepKernel<'_> {
             index,
             cells,
             copied,
+            compacted: compact_out,
         });
     }
 
     fn reduces(&self) -> bool {
-        self.device_reduce
+        self.device_reduce || self.compact_out()
     }
 
     fn chunk_stats(&mut self, slot: usize) -> anyhow::Result<Vec<ChunkStat>> {
@@ -426,6 +501,10 @@ impl ChunkEngine for SweepKernel<'_> {
         self.slots[slot].pending = None;
     }
 
+    fn take_host_s(&mut self) -> f64 {
+        std::mem::take(&mut self.scatter_s)
+    }
+
     /// Waits for the chunk in `slot` and hands its results to `f`, field-major: `data[field * cells + c]` in the
     /// order of [`Layout`].
     fn finish(
@@ -436,18 +515,54 @@ impl ChunkEngine for SweepKernel<'_> {
         self.ensure_copied(slot);
         let gpu = self.gpu;
         let sl = &mut self.slots[slot];
-        let Pending { index, cells, .. } = sl.pending.take().expect("finish() after submit()");
-        let size = (cells * self.layout.fields() * 4) as u64;
+        let Pending {
+            index,
+            cells,
+            compacted,
+            ..
+        } = sl.pending.take().expect("finish() after submit()");
+        let fields = self.layout.fields();
+        let size = (cells * fields * 4) as u64;
         let read = sl.staging.as_ref().unwrap_or(&sl.out_buf);
         let slice = read.slice(..size);
         gpu.map_read(&slice, index, "sweep results")?;
+        let list = match compacted {
+            true => Some(sl.cmp.read_list(gpu, cells)?),
+            false => None,
+        };
         let result = {
             let view = slice
                 .get_mapped_range()
                 .context("reading the sweep results")?;
-            f(bytemuck::cast_slice(&view))
+            let data: &[f32] = bytemuck::cast_slice(&view);
+            match &list {
+                Some(list) => {
+                    let t = std::time::Instant::now();
+                    scatter_columns(data, list, (cells, fields), &mut self.scattered);
+                    self.scatter_s += t.elapsed().as_secs_f64();
+                    f(&self.scattered)
+                }
+                None => f(data),
+            }
         };
         read.unmap();
         result
+    }
+}
+
+/// The fields of a compacted chunk at their cells: column i of every field (of `cells` columns) to cell
+/// `list[i]`, NaN at the cells outside 𝒜 (what the kernel writes there when it does not compact).
+fn scatter_columns(
+    data: &[f32],
+    list: &[u32],
+    (cells, fields): (usize, usize),
+    out: &mut Vec<f32>,
+) {
+    out.clear();
+    out.resize(cells * fields, f32::NAN);
+    for (dst, src) in out.chunks_exact_mut(cells).zip(data.chunks_exact(cells)) {
+        for (&cell, &v) in list.iter().zip(src) {
+            dst[cell as usize] = v;
+        }
     }
 }
