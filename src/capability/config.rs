@@ -4,7 +4,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
 use crate::cpu::arm::{parse_link_point, Arm, Task};
@@ -134,20 +133,10 @@ pub fn parse_slice(text: &str) -> Result<(usize, f64), InputError> {
 impl CapabilityConfig {
     /// Reads a `config.toml`; paths in it (the arm file) are taken relative to its directory.
     pub fn read(path: &Path) -> anyhow::Result<CapabilityConfig> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("--config {origin}: cannot read"))?;
-        let cfg: CapabilityConfig = toml::from_str(&text)
-            .map_err(|e| anyhow::anyhow!(crate::util::toml_error(&origin, &text, &e)))?;
-        let dir = path.parent().unwrap_or(Path::new(""));
+        let (cfg, dir): (CapabilityConfig, _) = crate::util::read_config_file(path)?;
         Ok(CapabilityConfig {
-            arm: cfg.arm.map(|a| crate::model::spec_beside(dir, &a)),
-            out: cfg
-                .out
-                .map(|o| match o.is_relative() && !dir.as_os_str().is_empty() {
-                    true => dir.join(o),
-                    false => o,
-                }),
+            arm: cfg.arm.map(|a| crate::model::spec_beside(&dir, &a)),
+            out: cfg.out.map(|o| crate::util::path_beside(&dir, o)),
             ..cfg
         })
     }

@@ -8,7 +8,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use nalgebra::Vector2;
 use serde::{Deserialize, Deserializer, Serialize};
 
@@ -291,26 +290,15 @@ impl SweepJob {
 impl SweepConfig {
     /// Reads a config file; errors name the file.
     pub fn read(path: &Path) -> anyhow::Result<SweepConfig> {
-        let origin = path.display();
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("--config {origin}: cannot read"))?;
-        let cfg: SweepConfig = toml::from_str(&text).map_err(|e| {
-            anyhow::anyhow!(crate::util::toml_error(&origin.to_string(), &text, &e))
-        })?;
-        Ok(cfg.beside(path.parent().unwrap_or(Path::new(""))))
+        let (cfg, dir): (SweepConfig, _) = crate::util::read_config_file(path)?;
+        Ok(cfg.beside(&dir))
     }
 
     /// The paths of a config read from directory `dir` (the arm file, `out`) taken relative to `dir`.
     pub fn beside(self, dir: &Path) -> SweepConfig {
-        let out = self
-            .out
-            .map(|o| match o.is_relative() && !dir.as_os_str().is_empty() {
-                true => dir.join(o),
-                false => o,
-            });
         SweepConfig {
             arm: self.arm.map(|a| crate::model::spec_beside(dir, &a)),
-            out,
+            out: self.out.map(|o| crate::util::path_beside(dir, o)),
             ..self
         }
     }

@@ -6,7 +6,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use glam::{DMat3, DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
@@ -194,21 +193,10 @@ fn axis_records(arm: &Arm, free: &[usize], axes: &[crate::cpu::ik::Axis]) -> Vec
 impl ManifoldConfig {
     /// Reads a config file; errors name the file. Relative paths in it are taken relative to its directory.
     pub fn read(path: &Path) -> anyhow::Result<ManifoldConfig> {
-        let origin = path.display();
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("--config {origin}: cannot read"))?;
-        let cfg: ManifoldConfig = toml::from_str(&text).map_err(|e| {
-            anyhow::anyhow!(crate::util::toml_error(&origin.to_string(), &text, &e))
-        })?;
-        let dir = path.parent().unwrap_or(Path::new(""));
+        let (cfg, dir): (ManifoldConfig, _) = crate::util::read_config_file(path)?;
         Ok(ManifoldConfig {
-            arm: cfg.arm.map(|a| crate::model::spec_beside(dir, &a)),
-            out: cfg
-                .out
-                .map(|o| match o.is_relative() && !dir.as_os_str().is_empty() {
-                    true => dir.join(o),
-                    false => o,
-                }),
+            arm: cfg.arm.map(|a| crate::model::spec_beside(&dir, &a)),
+            out: cfg.out.map(|o| crate::util::path_beside(&dir, o)),
             ..cfg
         })
     }
