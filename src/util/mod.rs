@@ -197,6 +197,33 @@ pub fn parse_vec2(arg: &str, text: &str, what: &str) -> anyhow::Result<nalgebra:
     Ok(nalgebra::Vector2::new(v[0], v[1]))
 }
 
+/// Reads the config file `path` as a `T`: a file that cannot be read is `--config FILE: cannot read`, a TOML error
+/// names the file, the line and the key ([`toml_error`]). Returns it with the directory the file's paths are
+/// relative to.
+pub fn read_config_file<T: serde::de::DeserializeOwned>(
+    path: &std::path::Path,
+) -> anyhow::Result<(T, std::path::PathBuf)> {
+    use anyhow::Context;
+    let origin = path.display().to_string();
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("--config {origin}: cannot read"))?;
+    let cfg = toml::from_str(&text).map_err(|e| anyhow::anyhow!(toml_error(&origin, &text, &e)))?;
+    Ok((
+        cfg,
+        path.parent()
+            .unwrap_or(std::path::Path::new(""))
+            .to_path_buf(),
+    ))
+}
+
+/// A path given in a config file read from `dir`: a relative one is taken from `dir`.
+pub fn path_beside(dir: &std::path::Path, p: std::path::PathBuf) -> std::path::PathBuf {
+    match p.is_relative() && !dir.as_os_str().is_empty() {
+        true => dir.join(p),
+        false => p,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -279,32 +306,5 @@ mod tests {
             got & 0o044 != 0 || want & 0o044 == 0,
             "readable by others where the umask allows"
         );
-    }
-}
-
-/// Reads the config file `path` as a `T`: a file that cannot be read is `--config FILE: cannot read`, a TOML error
-/// names the file, the line and the key ([`toml_error`]). Returns it with the directory the file's paths are
-/// relative to.
-pub fn read_config_file<T: serde::de::DeserializeOwned>(
-    path: &std::path::Path,
-) -> anyhow::Result<(T, std::path::PathBuf)> {
-    use anyhow::Context;
-    let origin = path.display().to_string();
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("--config {origin}: cannot read"))?;
-    let cfg = toml::from_str(&text).map_err(|e| anyhow::anyhow!(toml_error(&origin, &text, &e)))?;
-    Ok((
-        cfg,
-        path.parent()
-            .unwrap_or(std::path::Path::new(""))
-            .to_path_buf(),
-    ))
-}
-
-/// A path given in a config file read from `dir`: a relative one is taken from `dir`.
-pub fn path_beside(dir: &std::path::Path, p: std::path::PathBuf) -> std::path::PathBuf {
-    match p.is_relative() && !dir.as_os_str().is_empty() {
-        true => dir.join(p),
-        false => p,
     }
 }
