@@ -20,7 +20,8 @@
 //
 // Functions: chain_frames (forward kinematics), chain_point, chain_tip, chain_tip_rotation (points and the tip
 // frame), chain_columns (Jacobian columns of a body point), chain_inertia (H by CRBA, and its Cholesky factor),
-// chain_h (an entry of H), chain_solve (H⁻¹ b), small_chol, small_solve and small_solve3 (M×M Cholesky and
+// chain_h (an entry of H), chain_motion, chain_point_acceleration and chain_rnea (the velocity recursion, J̇q̇ of a
+// point, h + g), chain_solve (H⁻¹ b), small_chol, small_solve and small_solve3 (M×M Cholesky and
 // solves), task_entry (the task Jacobian), sigma_max3 (σ_max of a 3×3 matrix), chain_measures (ψ⁺, ψ̄, ψ_F⁺,
 // ψ̄_F and s of a force point).
 //
@@ -127,6 +128,73 @@ fn chain_columns(body: u32, r: vec3<f32>) -> Cols {
         c.ang[j] = select(vec3<f32>(0.0), a, on && !pr);
     }
     return c;
+}
+
+// per-invocation scratch of chain_motion: each body's angular velocity, angular acceleration and the classical
+// acceleration of its origin
+var<private> mo_w: array<vec3<f32>, N>;
+var<private> mo_al: array<vec3<f32>, N>;
+var<private> mo_acc: array<vec3<f32>, N>;
+
+// The forward recursion with q̈ = 0 (crate::cpu::rigid::motion_into): ω_k = ω_{k−1} + a_k q̇_k (revolute),
+// α_k = α_{k−1} + ω_{k−1} × a_k q̇_k, and the origin's acceleration a_k = a_{k−1} + α_{k−1} × d + ω_{k−1} × (ω_{k−1} × d),
+// d = o_k − o_{k−1}, plus 2 ω_{k−1} × a_k q̇_k for a prismatic joint; the base accelerates with `base` (−gravity
+// puts gravity into every body). Needs chain_frames.
+fn chain_motion(qd: array<f32, N>, base: vec3<f32>) {
+    var w = vec3<f32>(0.0);
+    var al = vec3<f32>(0.0);
+    var ac = base;
+    var o = vec3<f32>(0.0);
+    for (var k = 0u; k < N; k++) {
+        let aq = fr_axis[k] * qd[k];
+        let d = fr_pos[k] - o;
+        ac += cross(al, d) + cross(w, cross(w, d));
+        let pr = prismatic(k);
+        ac += select(vec3<f32>(0.0), 2.0 * cross(w, aq), pr);
+        al += select(cross(w, aq), vec3<f32>(0.0), pr);
+        w += select(aq, vec3<f32>(0.0), pr);
+        o = fr_pos[k];
+        mo_w[k] = w;
+        mo_al[k] = al;
+        mo_acc[k] = ac;
+    }
+}
+
+// The classical acceleration of the world point r on body `body` at q̈ = 0 (crate::cpu::rigid::point_acceleration_of):
+// J̇q̇ of that point when chain_motion ran without gravity. Needs chain_motion.
+fn chain_point_acceleration(body: u32, r: vec3<f32>) -> vec3<f32> {
+    var out = vec3<f32>(0.0);
+    for (var k = 0u; k < N; k++) {
+        let d = r - fr_pos[k];
+        let w = mo_w[k];
+        out = select(out, mo_acc[k] + cross(mo_al[k], d) + cross(w, cross(w, d)), k == body);
+    }
+    return out;
+}
+
+// Inverse dynamics with q̈ = 0 by RNEA (crate::cpu::rigid::dynamics::rnea_into): h(q, q̇) + g(q) with gravity,
+// h alone without. Each body's Newton–Euler wrench f = m a_c, n = I α + ω × I ω about its centre of mass, summed
+// backwards about each joint's origin and projected on its axis (revolute: the moment, prismatic: the force).
+// Needs chain_frames.
+fn chain_rnea(qd: array<f32, N>, with_gravity: bool) -> array<f32, N> {
+    chain_motion(qd, select(vec3<f32>(0.0), -chain_word(3u).xyz, with_gravity));
+    var tau: array<f32, N>;
+    var force = vec3<f32>(0.0);
+    var moment = vec3<f32>(0.0);
+    for (var kk = 0u; kk < N; kk++) {
+        let k = N - 1u - kk;
+        let b = world_body(k);
+        let c = b.c - fr_pos[k];
+        let w = mo_w[k];
+        let f = (mo_acc[k] + cross(mo_al[k], c) + cross(w, cross(w, c))) * b.m;
+        let nc = b.i * mo_al[k] + cross(w, b.i * w);
+        // the child's wrench moves from its origin to ours
+        let lever = select(vec3<f32>(0.0), fr_pos[min(k + 1u, N - 1u)] - fr_pos[k], k + 1u < N);
+        moment = nc + cross(c, f) + moment + cross(lever, force);
+        force += f;
+        tau[k] = select(dot(fr_axis[k], moment), dot(fr_axis[k], force), prismatic(k));
+    }
+    return tau;
 }
 
 // The inertia tensor of a point mass m at d from the reference point: m (|d|² E − d dᵀ)

@@ -15,6 +15,7 @@ struct ChainStageParams {
 
 struct ChainStageIn {
     q: array<f32, MAX_LINKS>,
+    qd: array<f32, MAX_LINKS>,
     // the right-hand side of chain_solve
     v: array<f32, MAX_LINKS>,
     // a 3×3 matrix (rows) for sigma_max3
@@ -45,6 +46,11 @@ struct ChainStageOut {
     // chain_h, row-major with a row stride of MAX_LINKS; chain_solve(v)
     h: array<f32, MAX_LINKS * MAX_LINKS>,
     hinv_v: array<f32, MAX_LINKS>,
+    // chain_rnea with and without gravity (h + g, h), and chain_point_acceleration of the tip without gravity
+    // (J̇q̇ of the tip)
+    rnea_g: array<f32, MAX_LINKS>,
+    rnea_h: array<f32, MAX_LINKS>,
+    tip_acc: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> SP: ChainStageParams;
@@ -65,9 +71,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let c = SIN[ci];
     var q: array<f32, N>;
     var v: array<f32, N>;
+    var qd: array<f32, N>;
     for (var k = 0u; k < N; k++) {
         q[k] = c.q[k];
         v[k] = c.v[k];
+        qd[k] = c.qd[k];
     }
     chain_frames(q);
     let tip = chain_tip();
@@ -78,12 +86,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let ms = chain_measures(jt, jf, c.dir.xyz);
     let x = chain_solve(v);
     let rt = transpose(chain_tip_rotation());
+    let hg = chain_rnea(qd, true);
+    let h = chain_rnea(qd, false);
+    // chain_rnea(qd, false) ran chain_motion without gravity: J̇q̇ of the tip
+    SOUT[ci].tip_acc = vec4<f32>(chain_point_acceleration(N - 1u, tip), 0.0);
     for (var k = 0u; k < N; k++) {
         SOUT[ci].pos[k] = vec4<f32>(fr_pos[k], 0.0);
         SOUT[ci].jt_lin[k] = vec4<f32>(jt.lin[k], 0.0);
         SOUT[ci].jt_ang[k] = vec4<f32>(jt.ang[k], 0.0);
         SOUT[ci].jf_lin[k] = vec4<f32>(jf.lin[k], 0.0);
         SOUT[ci].hinv_v[k] = x[k];
+        SOUT[ci].rnea_g[k] = hg[k];
+        SOUT[ci].rnea_h[k] = h[k];
         for (var j = 0u; j < N; j++) {
             SOUT[ci].h[k * MAX_LINKS + j] = chain_h(k, j);
         }

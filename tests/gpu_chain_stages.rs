@@ -2,7 +2,7 @@
 //! (shaders/chain_stages.wgsl, crate::gpu::chain_stages) on the Panda and on seeded random chains (n = 3…9,
 //! one joint in five prismatic), for the position (m = 3) and the pose task (m = 6), against the f64 twins in
 //! src/cpu/: forward kinematics, the tip frame, Jacobian columns, H by CRBA, the Cholesky solve, σ_max of 3×3
-//! matrices and the five measures.
+//! matrices, the five measures, and h + g by RNEA and J̇q̇ of the tip (the pieces of the spatial rollouts).
 //!
 //! The twins run on the kernel's own inputs: the chain rounded to f32 as `pack` stores it, and f32-rounded
 //! configurations, so that only the kernel's arithmetic is measured. Every tolerance is a first-order bound in
@@ -15,7 +15,7 @@ mod common;
 use std::sync::OnceLock;
 
 use bytemuck::Zeroable;
-use common::chains::{panda, random_chain, random_point, random_q};
+use common::chains::{panda, random_chain, random_point, random_q, random_qd};
 use common::rng;
 use forcesweep::cpu::arm::{Arm, Task};
 use forcesweep::cpu::inverse::{condition_ratio, generalized, sigma_max, Inverse};
@@ -72,6 +72,7 @@ fn rounded(c: &Chain) -> Chain {
 /// One case: the configuration, force point and direction as the kernel sees them.
 struct Case {
     q: Vec<f64>,
+    qd: Vec<f64>,
     at: ChainPoint,
     dir: DVec3,
     v: Vec<f64>,
@@ -82,6 +83,7 @@ fn input(c: &Case) -> GpuChainStageIn {
     let mut g = GpuChainStageIn::zeroed();
     for (k, &v) in c.q.iter().enumerate() {
         g.q[k] = v as f32;
+        g.qd[k] = c.qd[k] as f32;
         g.v[k] = c.v[k] as f32;
     }
     for r in 0..3 {
@@ -111,6 +113,7 @@ fn cases(chain: &Chain, seed: u64, count: usize) -> Vec<Case> {
             let m = DMat3::from_cols_array(&std::array::from_fn(|_| r32(r.gen_range(-2.0..2.0))));
             Case {
                 q: random_q(&mut r, chain).into_iter().map(r32).collect(),
+                qd: random_qd(&mut r, chain.n()).into_iter().map(r32).collect(),
                 at,
                 dir,
                 v: (0..chain.n())
@@ -234,6 +237,39 @@ fn check_inertia(w: &mut Worst, arm: &Arm, c: &Case, o: &GpuChainStageOut) -> (D
     (h, kappa_h)
 }
 
+/// h + g and h by RNEA and J̇q̇ of the tip against the f64 recursion: errors bounded by u times the torques' and
+/// accelerations' own scale (the masses' weight and centripetal forces over the chain's lever arms).
+fn check_dynamics(w: &mut Worst, arm: &Arm, c: &Case, o: &GpuChainStageOut) {
+    let n = arm.n();
+    let reach = 1.0 + arm.reach();
+    let v2 = c.qd.iter().map(|v| v * v).sum::<f64>();
+    let mass = arm.chain.moving_mass();
+    let h = arm.coriolis(&c.q, &c.qd);
+    let g = arm.gravity(&c.q);
+    // the scale of h: centripetal and Coriolis forces m |q̇|² l over lever arms l; of g: weights m g l
+    let h_scale = mass * v2 * reach * reach;
+    let g_scale = mass * 9.81 * reach;
+    for k in 0..n {
+        let tol = 16.0 * n as f64 * U;
+        let err = (o.rnea_g[k] as f64 - (h[k] + g[k])).abs();
+        w.check("chain_rnea h + g", err, tol * (h_scale + g_scale));
+        w.check(
+            "chain_rnea h",
+            (o.rnea_h[k] as f64 - h[k]).abs(),
+            tol * h_scale,
+        );
+    }
+    let acc = arm.point_jdot_qdot(&c.q, &c.qd, arm.chain.tip_point());
+    for r in 0..3 {
+        let err = (o.tip_acc[r] as f64 - acc[r]).abs();
+        w.check(
+            "chain_point_acceleration (J̇q̇ of the tip)",
+            err,
+            16.0 * n as f64 * U * v2 * reach,
+        );
+    }
+}
+
 /// The rows 0…2 of an m×3 map.
 fn top(m: &DMatrix<f64>) -> DMatrix<f64> {
     m.rows(0, 3).into_owned()
@@ -300,6 +336,7 @@ fn run_chain(label: &str, chain: &Chain, task: Task, seed: u64, count: usize) {
     let mut w = Worst::default();
     for (c, o) in cs.iter().zip(&out) {
         check_kinematics(&mut w, &arm, c, o);
+        check_dynamics(&mut w, &arm, c, o);
         let (h, kh) = check_inertia(&mut w, &arm, c, o);
         check_measures(&mut w, &arm, c, o, &h, kh);
     }

@@ -276,7 +276,7 @@ fn chain_stage_mirrors_match_naga_layout() {
         "ChainStageIn",
         size_of::<GpuChainStageIn>(),
         align_of::<GpuChainStageIn>(),
-        members!(GpuChainStageIn: q, v, m, offset, dir, body, _pad0, _pad1, _pad2),
+        members!(GpuChainStageIn: q, qd, v, m, offset, dir, body, _pad0, _pad1, _pad2),
     );
     check(
         &module,
@@ -284,7 +284,8 @@ fn chain_stage_mirrors_match_naga_layout() {
         "ChainStageOut",
         size_of::<GpuChainStageOut>(),
         align_of::<GpuChainStageOut>(),
-        members!(GpuChainStageOut: pos, jt_lin, jt_ang, jf_lin, tip_rot, tip, point, measures, small, h, hinv_v),
+        members!(GpuChainStageOut: pos, jt_lin, jt_ang, jf_lin, tip_rot, tip, point, measures, small, h, hinv_v,
+            rnea_g, rnea_h, tip_acc),
     );
     // the spatial prelude validates for every chain size and both tasks
     for n in 1..=MAX_LINKS {

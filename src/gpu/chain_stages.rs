@@ -30,6 +30,7 @@ pub struct GpuChainStageParams {
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct GpuChainStageIn {
     pub q: [f32; MAX_LINKS],
+    pub qd: [f32; MAX_LINKS],
     /// The right-hand side of `chain_solve`.
     pub v: [f32; MAX_LINKS],
     /// A 3×3 matrix (rows, w unused) for `sigma_max3`.
@@ -66,6 +67,11 @@ pub struct GpuChainStageOut {
     pub h: [f32; MAX_LINKS * MAX_LINKS],
     /// `chain_solve(v)`.
     pub hinv_v: [f32; MAX_LINKS],
+    /// `chain_rnea` with gravity (h + g) and without (h).
+    pub rnea_g: [f32; MAX_LINKS],
+    pub rnea_h: [f32; MAX_LINKS],
+    /// `chain_point_acceleration` of the tip after `chain_motion` without gravity: J̇q̇ of the tip (w = 0).
+    pub tip_acc: [f32; 4],
 }
 
 /// The specialised shader text for an n-joint chain with an m-dimensional task.
