@@ -21,7 +21,7 @@
 // Functions: chain_frames (forward kinematics), chain_point, chain_tip, chain_tip_rotation (points and the tip
 // frame), chain_columns (Jacobian columns of a body point), chain_inertia (H by CRBA, and its Cholesky factor),
 // chain_h (an entry of H), chain_motion, chain_point_acceleration and chain_rnea (the velocity recursion, J̇q̇ of a
-// point, h + g), chain_solve (H⁻¹ b), small_chol, small_solve and small_solve3 (M×M Cholesky and
+// point, h + g), chain_solve (H⁻¹ b), chain_accel (forward dynamics), small_chol, small_solve and small_solve3 (M×M Cholesky and
 // solves), task_entry (the task Jacobian), sigma_max3 (σ_max of a 3×3 matrix), chain_measures (ψ⁺, ψ̄, ψ_F⁺,
 // ψ̄_F and s of a force point).
 //
@@ -308,6 +308,18 @@ fn chain_solve(b: array<f32, N>) -> array<f32, N> {
         x[i] = a * h_inv_d[i];
     }
     return x;
+}
+
+// Forward dynamics (crate::cpu::arm::Arm::forward_dynamics, eq. 29 solved for q̈): q̈ = H⁻¹ (τ − h − g − B q̇),
+// with B the joints' viscous damping; τ holds every applied torque (the controller's and Σ J_Fᵀ F₀). Needs
+// chain_frames and chain_inertia (whose factor it solves with).
+fn chain_accel(qd: array<f32, N>, tau: array<f32, N>) -> array<f32, N> {
+    let hg = chain_rnea(qd, true);
+    var rhs: array<f32, N>;
+    for (var k = 0u; k < N; k++) {
+        rhs[k] = tau[k] - hg[k] - joint_word(k, 5u).w * qd[k];
+    }
+    return chain_solve(rhs);
 }
 
 // Sweeps of the cyclic Jacobi method in sigma_max3: it converges quadratically, and four sweeps take a 3×3

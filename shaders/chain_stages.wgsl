@@ -16,7 +16,7 @@ struct ChainStageParams {
 struct ChainStageIn {
     q: array<f32, MAX_LINKS>,
     qd: array<f32, MAX_LINKS>,
-    // the right-hand side of chain_solve
+    // the right-hand side of chain_solve, and the torques of chain_accel
     v: array<f32, MAX_LINKS>,
     // a 3×3 matrix (rows) for sigma_max3
     m: array<vec4<f32>, 3>,
@@ -51,6 +51,8 @@ struct ChainStageOut {
     rnea_g: array<f32, MAX_LINKS>,
     rnea_h: array<f32, MAX_LINKS>,
     tip_acc: vec4<f32>,
+    // chain_accel with the torques v
+    qdd: array<f32, MAX_LINKS>,
 }
 
 @group(0) @binding(0) var<uniform> SP: ChainStageParams;
@@ -86,6 +88,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let ms = chain_measures(jt, jf, c.dir.xyz);
     let x = chain_solve(v);
     let rt = transpose(chain_tip_rotation());
+    let qdd = chain_accel(qd, v);
     let hg = chain_rnea(qd, true);
     let h = chain_rnea(qd, false);
     // chain_rnea(qd, false) ran chain_motion without gravity: J̇q̇ of the tip
@@ -98,6 +101,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         SOUT[ci].hinv_v[k] = x[k];
         SOUT[ci].rnea_g[k] = hg[k];
         SOUT[ci].rnea_h[k] = h[k];
+        SOUT[ci].qdd[k] = qdd[k];
         for (var j = 0u; j < N; j++) {
             SOUT[ci].h[k * MAX_LINKS + j] = chain_h(k, j);
         }

@@ -259,6 +259,21 @@ fn check_dynamics(w: &mut Worst, arm: &Arm, c: &Case, o: &GpuChainStageOut) {
             tol * h_scale,
         );
     }
+    // forward dynamics under the torques v (scaled to the weights): κ(H) times the right-hand side's error
+    let tau = DVector::from_iterator(n, c.v.iter().map(|&x| x));
+    let qdd = arm
+        .forward_dynamics(&c.q, &c.qd, &tau, &[])
+        .expect("H positive definite");
+    let sv = arm.inertia(&c.q).singular_values();
+    let rhs_err = 16.0 * n as f64 * U * (h_scale + g_scale + tau.amax());
+    for k in 0..n {
+        let err = (o.qdd[k] as f64 - qdd[k]).abs();
+        w.check(
+            "chain_accel",
+            err,
+            4.0 * (rhs_err / sv.min() + qdd.amax() * 8.0 * n as f64 * U * sv.max() / sv.min()),
+        );
+    }
     let acc = arm.point_jdot_qdot(&c.q, &c.qd, arm.chain.tip_point());
     for r in 0..3 {
         let err = (o.tip_acc[r] as f64 - acc[r]).abs();

@@ -285,7 +285,7 @@ fn chain_stage_mirrors_match_naga_layout() {
         size_of::<GpuChainStageOut>(),
         align_of::<GpuChainStageOut>(),
         members!(GpuChainStageOut: pos, jt_lin, jt_ang, jf_lin, tip_rot, tip, point, measures, small, h, hinv_v,
-            rnea_g, rnea_h, tip_acc),
+            rnea_g, rnea_h, tip_acc, qdd),
     );
     // the spatial prelude validates for every chain size and both tasks
     for n in 1..=MAX_LINKS {

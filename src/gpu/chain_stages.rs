@@ -31,7 +31,7 @@ pub struct GpuChainStageParams {
 pub struct GpuChainStageIn {
     pub q: [f32; MAX_LINKS],
     pub qd: [f32; MAX_LINKS],
-    /// The right-hand side of `chain_solve`.
+    /// The right-hand side of `chain_solve`, and the torques of `chain_accel`.
     pub v: [f32; MAX_LINKS],
     /// A 3×3 matrix (rows, w unused) for `sigma_max3`.
     pub m: [[f32; 4]; 3],
@@ -72,6 +72,8 @@ pub struct GpuChainStageOut {
     pub rnea_h: [f32; MAX_LINKS],
     /// `chain_point_acceleration` of the tip after `chain_motion` without gravity: J̇q̇ of the tip (w = 0).
     pub tip_acc: [f32; 4],
+    /// `chain_accel(qd, v)`: q̈ under the torques v.
+    pub qdd: [f32; MAX_LINKS],
 }
 
 /// The specialised shader text for an n-joint chain with an m-dimensional task.
