@@ -458,7 +458,8 @@ fn montecarlo_refuses_a_urdf_arm_and_sweep_reads_its_inputs_as_spatial() {
     assert_eq!(code, 1, "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(
-        err.contains("the GPU kernels are planar (issue 12)") && err.contains("eval and simulate"),
+        err.contains("planar arms only for now (issue 13)")
+            && err.contains("eval, simulate, sweep and capability"),
         "{err}"
     );
     for (args, says) in [

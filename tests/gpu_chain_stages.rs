@@ -260,7 +260,7 @@ fn check_dynamics(w: &mut Worst, arm: &Arm, c: &Case, o: &GpuChainStageOut) {
         );
     }
     // forward dynamics under the torques v (scaled to the weights): κ(H) times the right-hand side's error
-    let tau = DVector::from_iterator(n, c.v.iter().map(|&x| x));
+    let tau = DVector::from_iterator(n, c.v.iter().copied());
     let qdd = arm
         .forward_dynamics(&c.q, &c.qd, &tau, &[])
         .expect("H positive definite");

@@ -20,7 +20,7 @@ pub mod validate;
 #[command(
     name = "forcesweep",
     version,
-    about = "Force sensitivity of redundant planar manipulators (Žlajpah & Nemec): ψ, ψ_F and s at a \
+    about = "Force sensitivity of redundant manipulators, planar and from URDF (Žlajpah & Nemec): ψ, ψ_F and s at a \
              configuration, over grids of the redundant space, and in closed-loop simulation"
 )]
 pub struct Cli {
@@ -32,7 +32,7 @@ pub struct Cli {
 pub enum Command {
     /// The measures at one configuration (f64 reference path).
     Eval(eval::Eval),
-    /// ψ, ψ_F and s over a grid of the redundant space (GPU, or --cpu).
+    /// ψ, ψ_F and s over a grid of the redundant space, or a URDF arm's self-motion manifold (GPU, or --cpu).
     Sweep(Box<sweep::Sweep>),
     /// Closed-loop runs of the eq. 33 controller under external forces (f64 reference path).
     Simulate(simulate::Simulate),
@@ -42,11 +42,11 @@ pub enum Command {
     Montecarlo(montecarlo::MonteCarlo),
     /// Combine the shards of a sweep or of a study into the outputs of one unsplit run.
     Merge(merge::Merge),
-    /// GPU kernels against the f64 reference on random arms.
+    /// GPU kernels against the f64 reference: random planar arms, rollouts, the Panda and random spatial chains.
     Validate(validate::Validate),
     /// Throughput figures.
     Bench(bench::Bench),
-    /// The paper's figures 6–13 with an index.html (sweeps, maps and closed-loop runs).
+    /// The paper's figures 2–13 with an index.html (sweeps, maps and closed-loop runs).
     Paper(paper::Paper),
     /// PNGs of a sweep's fields.
     Render(render::Render),

@@ -158,7 +158,7 @@ fn default_gravity() -> f64 {
 
 /// Why a planar-only path refuses a URDF arm.
 pub const SPATIAL_ONLY_F64: &str =
-    "a spatial (URDF) arm: spatial arms run on the f64 paths eval and simulate; the GPU kernels are planar (issue 12)";
+    "a spatial (URDF) arm: Monte Carlo studies take planar arms only for now (issue 13); URDF arms run in eval, simulate, sweep and capability";
 
 /// Standard gravity used by the presets and as the file default (m/s²).
 pub const GRAVITY: f64 = 9.81;

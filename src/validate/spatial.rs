@@ -126,9 +126,12 @@ pub fn twin(arm: &Arm, q: &[f64], at: ChainPoint, dir: &DVector<f64>) -> Option<
     Some([ev.psi.pinv, ev.psi.dyn_, f.pinv, f.dyn_, ev.s])
 }
 
-/// Grid counts per joint so that the grid has about `configs` configurations.
+/// Grid counts per joint so that the grid has at least `configs` configurations (at least 3 per joint, so that
+/// every joint takes a value inside its range, not only its two ends).
 fn counts(n: usize, configs: usize) -> Vec<usize> {
-    let per = (configs as f64).powf(1.0 / n as f64).floor().max(2.0) as usize;
+    let per = ((configs as f64).powf(1.0 / n as f64) - 1e-9)
+        .ceil()
+        .max(3.0) as usize;
     vec![per; n]
 }
 
