@@ -8,75 +8,24 @@
 
 mod common;
 
+use common::sweeps::{job, readme_cases, HostReduced};
+
 use forcesweep::gpu::sweep::SweepKernel;
 use forcesweep::gpu::Gpu;
-use forcesweep::spec::{ChunkEngine, Layout};
-use forcesweep::sweep::config::GridCounts;
+use forcesweep::spec::ChunkEngine;
 use forcesweep::sweep::{
-    collect_field, results_json, run, FieldSelection, MemoryFields, SweepConfig, SweepJob,
-    SweepSpec,
+    collect_field, results_json, run, FieldSelection, MemoryFields, SweepJob, SweepSpec,
 };
 
-/// An engine whose device reductions are hidden: the driver reads every chunk's fields and reduces them.
-struct HostReduced<'g>(SweepKernel<'g>);
-
-impl ChunkEngine for HostReduced<'_> {
-    fn layout(&self) -> Layout {
-        self.0.layout()
-    }
-    fn max_chunk(&self) -> usize {
-        self.0.max_chunk()
-    }
-    fn slots(&self) -> usize {
-        self.0.slots()
-    }
-    fn submit(&mut self, slot: usize, spec: &SweepSpec, start: u64, cells: usize) {
-        self.0.submit(slot, spec, start, cells)
-    }
-    fn finish(
-        &mut self,
-        slot: usize,
-        f: &mut dyn FnMut(&[f32]) -> anyhow::Result<()>,
-    ) -> anyhow::Result<()> {
-        self.0.finish(slot, f)
-    }
-}
-
-fn job(arm: &str, target: [f64; 2], at: &[&str], body: Option<usize>, grid: usize) -> SweepJob {
-    SweepConfig {
-        arm: Some(arm.into()),
-        target: Some(target),
-        at: at.iter().map(|s| s.to_string()).collect(),
-        body,
-        grid: Some(GridCounts::One(grid)),
-        ..SweepConfig::default()
-    }
-    .resolve()
-    .unwrap()
-}
-
-/// The README's sweeps (the paper case at 512², the 6-link arm at 32⁴, the body sweep of Fig. 10 at 256²), two
-/// force points at 64², and the paper arm reaching for (0, 3.9), where 1.1 % of the cells lie in 𝒜.
+/// The README's sweeps (`common::sweeps::readme_cases`) and the paper arm reaching for (0, 3.9), where 1.1 % of
+/// the cells lie in 𝒜.
 fn cases() -> Vec<(&'static str, SweepJob)> {
-    vec![
-        (
-            "paper 512²",
-            job("paper", [0.0, 2.2], &["2:1.0"], None, 512),
-        ),
-        (
-            "paper:6 32⁴",
-            job("paper:6", [1.0, 3.0], &["3:0.5"], None, 32),
-        ),
-        ("body 8, 256²", job("paper", [0.0, 2.2], &[], Some(8), 256)),
-        (
-            "two points 64²",
-            job("paper", [0.0, 2.2], &["2:1.0", "3:0.5"], None, 64),
-        ),
-        (
-            "1 % valid, 512²",
-            job("paper", [0.0, 3.9], &["2:1.0"], None, 512),
-        ),
-    ]
+    let mut c = readme_cases();
+    c.push((
+        "1 % valid, 512²",
+        job("paper", [0.0, 3.9], &["2:1.0"], None, 512),
+    ));
+    c
 }
 
 /// The sweep's results as `summary.json` holds them, and the bits of every field (with fields).

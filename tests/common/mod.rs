@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod chains;
+pub mod sweeps;
 
 use forcesweep::cpu::BodyPoint;
 use forcesweep::model::Model;
