@@ -418,3 +418,51 @@ fn the_cli_writes_a_spatial_sweep_and_its_config_repeats_it() {
     ]);
     assert!(std::fs::metadata(p.join("s_p0.png")).unwrap().len() > 1000);
 }
+
+/// As for planar sweeps, `--body` writes no field by default (K points per link would be 5·K·n files), and
+/// `--fields` still asks for them.
+#[test]
+fn body_points_write_no_fields_unless_asked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_forcesweep");
+    let npys = |extra: &[&str], name: &str| {
+        let out = tmp.path().join(name);
+        let mut args = vec![
+            "sweep",
+            "--arm",
+            "panda",
+            "--target",
+            "0.4,0.1,0.5",
+            "--body",
+            "2",
+        ];
+        args.extend([
+            "--grid",
+            "3",
+            "--seeds",
+            "1",
+            "--cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        args.extend(extra);
+        let o = std::process::Command::new(bin)
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut names: Vec<String> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".npy"))
+            .collect();
+        names.sort();
+        names
+    };
+    assert_eq!(npys(&[], "default"), Vec::<String>::new());
+    let asked = npys(&["--fields", "s"], "asked");
+    assert!(
+        asked.contains(&"s_p0.npy".to_string()) && asked.contains(&"q.npy".to_string()),
+        "{asked:?}"
+    );
+}

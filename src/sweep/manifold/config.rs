@@ -373,7 +373,10 @@ impl ManifoldConfig {
         let (arm_spec, arm, target, target_rot) = self.arm_and_target()?;
         let (limits_mode, limits) = self.limits(&arm)?;
         let named = self.named_free(&arm)?;
-        let fields = FieldSelection::parse(self.fields.as_deref().unwrap_or("all"))?;
+        // as for planar sweeps: every field by default, none with `--body` (K points per link would write
+        // 5·K·n files)
+        let default_fields = if self.body.is_some() { "none" } else { "all" };
+        let fields = FieldSelection::parse(self.fields.as_deref().unwrap_or(default_fields))?;
         let seed_count = self.seeds.unwrap_or(coverage::DEFAULT_SEEDS);
         if seed_count == 0 || seed_count > MAX_SEEDS {
             let problem = format!("give 1 to {MAX_SEEDS} seeds per cell");
