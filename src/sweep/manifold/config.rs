@@ -368,15 +368,21 @@ impl ManifoldConfig {
         Ok(free)
     }
 
+    /// The fields to write: as for planar sweeps, every field by default and none with `--body` (K points per
+    /// link would write 5·K·n files).
+    fn field_selection(&self) -> anyhow::Result<FieldSelection> {
+        let default = if self.body.is_some() { "none" } else { "all" };
+        Ok(FieldSelection::parse(
+            self.fields.as_deref().unwrap_or(default),
+        )?)
+    }
+
     /// Checks the configuration, chooses the coverage and returns the job.
     pub fn resolve(&self) -> anyhow::Result<ManifoldJob> {
         let (arm_spec, arm, target, target_rot) = self.arm_and_target()?;
         let (limits_mode, limits) = self.limits(&arm)?;
         let named = self.named_free(&arm)?;
-        // as for planar sweeps: every field by default, none with `--body` (K points per link would write
-        // 5·K·n files)
-        let default_fields = if self.body.is_some() { "none" } else { "all" };
-        let fields = FieldSelection::parse(self.fields.as_deref().unwrap_or(default_fields))?;
+        let fields = self.field_selection()?;
         let seed_count = self.seeds.unwrap_or(coverage::DEFAULT_SEEDS);
         if seed_count == 0 || seed_count > MAX_SEEDS {
             let problem = format!("give 1 to {MAX_SEEDS} seeds per cell");
