@@ -88,6 +88,16 @@ fn cases() -> Vec<Case> {
             &["--cells 100000000000", "in memory"],
         ),
         case(
+            "validate spatial configs",
+            "validate --spatial-configs 100000000",
+            &["--spatial-configs 100000000", "at most"],
+        ),
+        case(
+            "bench spatial cpu configs",
+            "bench sweep --arm panda --cpu-configs 10000000",
+            &["--cpu-configs 10000000", "524288 configurations"],
+        ),
+        case(
             "bench rollouts",
             "bench rollouts --rollouts 1000000000000",
             &["--rollouts 1000000000000", "in memory"],

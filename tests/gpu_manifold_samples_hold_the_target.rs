@@ -10,12 +10,12 @@ use std::sync::OnceLock;
 
 use forcesweep::cpu::arm::{Arm, Task};
 use forcesweep::cpu::ik::Axis;
-use forcesweep::cpu::measures::{evaluate_arm, sweep_measures_arm};
 use forcesweep::gpu::chain::urdf_limits;
 use forcesweep::gpu::manifold::ManifoldKernel;
 use forcesweep::gpu::Gpu;
 use forcesweep::model::urdf::UrdfArm;
 use forcesweep::spec::manifold::{ManifoldEngine, ManifoldSpec, Newton, STATUS_VALID};
+use forcesweep::validate::spatial::twin;
 use glam::{DMat3, DQuat, DVec3};
 use nalgebra::DVector;
 
@@ -85,18 +85,6 @@ fn panda_spec(
     }
 }
 
-/// The five measures at q in f64: `sweep_measures_arm` for the position task, the translational blocks of
-/// `evaluate_arm` for the pose task.
-fn twin(spec: &ManifoldSpec, q: &[f64], dir: &DVector<f64>) -> [f64; 5] {
-    if spec.arm.task == Task::Position {
-        return sweep_measures_arm(&spec.arm, q, &spec.points, dir)[0];
-    }
-    let ev =
-        evaluate_arm(&spec.arm, q, spec.points[0], Some(dir.clone()), None).expect("evaluating");
-    let psi_f = ev.psi_f.expect("a force was given");
-    [ev.psi.pinv, ev.psi.dyn_, psi_f.pinv, psi_f.dyn_, ev.s]
-}
-
 /// Runs the whole sweep on the GPU and checks every sample in 𝒜; returns how many there were.
 fn check_sweep(spec: &ManifoldSpec) -> usize {
     let mut k = ManifoldKernel::new(gpu(), spec).expect("compiling the manifold kernel");
@@ -148,7 +136,7 @@ fn check_sweep(spec: &ManifoldSpec) -> usize {
                 "sample {i}: rotation residual {angle:e} rad"
             );
         }
-        let want = twin(spec, &q, &dir);
+        let want = twin(&spec.arm, &q, spec.points[0], &dir).expect("the f64 measures at q");
         for m in 0..5 {
             let got = chunk.values[i * 5 + m] as f64;
             let rel = (got - want[m]).abs() / want[m].abs().max(1e-12);
@@ -235,7 +223,7 @@ fn gpu_minimum_agrees_with_f64_and_beats_a_dense_search() {
     let mut twin = forcesweep::sweep::manifold::reference::Twin::with_chunk(1 << 14);
     let on_cpu = forcesweep::sweep::manifold::run(&job.spec, &mut twin, &mut [], false).unwrap();
     let c = &ManifoldSummary::new(&job, &on_cpu, Vec::new()).results[0].measures["s"];
-    let dense = common::chains::dense_search_min_s(&job.spec, 3000, 12);
+    let (dense, _) = common::chains::dense_search(&job.spec, 3000, 12);
     eprintln!(
         "GPU min s {} (refined {}), twin {} (refined {}), dense f64 search {dense}",
         g.min, g.min_refined, c.min, c.min_refined

@@ -1,20 +1,21 @@
 //! Sweeps of a URDF arm over the self-motion manifold of a target (`sweep --arm panda --target …`): what the f64
 //! twin and the driver promise. Small grids throughout (the twin does a few 10⁴ samples/s here).
 
+mod common;
+
 use std::path::Path;
 
 use forcesweep::cpu::arm::{Arm, Task};
-use forcesweep::cpu::manifold::{measures, project, residual, sample, Outcome, REFINE_TOL};
+use forcesweep::cpu::manifold::{residual, sample, Outcome, REFINE_TOL};
 use forcesweep::cpu::measures::evaluate_arm;
 use forcesweep::model::urdf::UrdfArm;
-use forcesweep::spec::manifold::{ManifoldEngine, ManifoldSpec, STATUS_VALID};
+use forcesweep::spec::manifold::{ManifoldEngine, STATUS_VALID};
 use forcesweep::spec::MEASURES;
 use forcesweep::sweep::config::GridCounts;
 use forcesweep::sweep::manifold::config::ManifoldConfig;
 use forcesweep::sweep::manifold::reference::Twin;
 use forcesweep::sweep::manifold::summary::ManifoldSummary;
-use glam::{DQuat, DVec3};
-use rand::{Rng, SeedableRng};
+use glam::DQuat;
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
@@ -71,37 +72,6 @@ fn min_of(s: &ManifoldSummary, point: usize, measure: &str) -> f64 {
     s.results[point].measures[measure].min_refined
 }
 
-/// The least s at point 0 over `count` random configurations within the limits, each projected onto 𝒜 moving
-/// every joint (f64 damped least squares to 10⁻¹⁰), kept where the projection lands within the limits.
-fn dense_search(spec: &ManifoldSpec, count: usize, seed: u64) -> (f64, usize) {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let target = spec.twin_target();
-    let mut best = (f64::INFINITY, 0);
-    for _ in 0..count {
-        let q0: Vec<f64> = spec
-            .limits
-            .iter()
-            .map(|l| rng.gen_range(l[0].max(-3.2)..=l[1].min(3.2)))
-            .collect();
-        let Some(q) = project(&spec.arm, &target, &q0) else {
-            continue;
-        };
-        if !forcesweep::cpu::manifold::within_limits(&spec.limits, &q) {
-            continue;
-        }
-        if let Ok(v) = measures(
-            &spec.arm,
-            &q,
-            &spec.points,
-            DVec3::from_array(spec.force_dir),
-        ) {
-            best.1 += 1;
-            best.0 = best.0.min(v[0][4]);
-        }
-    }
-    best
-}
-
 /// Issue 12's done-when on a small case: the minimum of s that the default coverage finds (a grid over the free
 /// joints, 8 seeds) is no higher than that of a dense f64 search of the same manifold (random
 /// configurations within the limits projected onto it), for the pose task's one-dimensional manifold and for
@@ -118,7 +88,7 @@ fn the_default_coverage_finds_a_panda_minimum_no_higher_than_a_dense_f64_search(
     for (name, cfg, dense_count) in [("pose", pose, 3000), ("position", position, 3000)] {
         let job = cfg.resolve().unwrap();
         let s = summarise(&cfg, 1 << 14);
-        let (dense, found) = dense_search(&job.spec, dense_count, 12);
+        let (dense, found) = common::chains::dense_search(&job.spec, dense_count, 12);
         let ours = min_of(&s, 0, "s");
         eprintln!("{name}: coverage min s = {ours}, dense search min s = {dense} over {found} points of 𝒜");
         assert!(found > 100, "{name}: the dense search found {found} points");

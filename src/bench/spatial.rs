@@ -13,13 +13,12 @@ use serde::Serialize;
 
 use super::{median, timed};
 use crate::cpu::arm::{Arm, Task};
-use crate::cpu::ik::Axis;
 use crate::cpu::measures::sweep_measures_arm;
 use crate::gpu::chain::urdf_limits;
 use crate::gpu::manifold::ManifoldKernel;
 use crate::gpu::Gpu;
 use crate::model::chain::{Chain, ChainPoint};
-use crate::spec::manifold::{joint_grid, kronecker_seeds, ManifoldEngine, ManifoldSpec};
+use crate::spec::manifold::{joint_grid, solved_from_grid, ManifoldEngine, ManifoldSpec};
 use crate::spec::MEASURES;
 
 /// The spatial figures.
@@ -67,6 +66,18 @@ pub const FLOPS_PER_CONFIG_PANDA: f64 = 7.8e3;
 /// last), no Newton step, A_F at the origin of body 3 (of the last body on shorter chains).
 pub fn spec(chain: &Chain) -> ManifoldSpec {
     let n = chain.n();
+    grid(
+        chain,
+        &(0..n)
+            .map(|k| if k + 1 == n { 2 } else { 8 })
+            .collect::<Vec<_>>(),
+    )
+}
+
+/// A grid of `counts` values per joint over the chain's limits ([−3.1, 3.1] where it has none), the force point
+/// at the origin of body 3.
+fn grid(chain: &Chain, counts: &[usize]) -> ManifoldSpec {
+    let n = chain.n();
     let limits: Vec<[f64; 2]> = urdf_limits(chain)
         .into_iter()
         .map(|l| {
@@ -77,7 +88,6 @@ pub fn spec(chain: &Chain) -> ManifoldSpec {
             }
         })
         .collect();
-    let counts: Vec<usize> = (0..n).map(|k| if k + 1 == n { 2 } else { 8 }).collect();
     let arm = Arm {
         chain: chain.clone(),
         task: Task::Position,
@@ -86,29 +96,18 @@ pub fn spec(chain: &Chain) -> ManifoldSpec {
         body: 3.min(n - 1),
         offset: [0.0; 3],
     };
-    joint_grid(arm, limits, &counts, point, [0.0, 0.6, -0.8])
+    joint_grid(arm, limits, counts, point, [0.0, 0.6, -0.8])
 }
 
 /// The manifold sweep of the benchmark: the chain holding (0.4, 0.1, 0.5) m, joints 1, 2 and 4 solved from 8
 /// Kronecker seeds over their limits, the others free on 8-value axes over their limits, 40 Newton steps.
 pub fn manifold_spec(chain: &Chain) -> ManifoldSpec {
-    let mut s = spec(chain);
-    let n = chain.n();
-    s.target = [0.4, 0.1, 0.5];
-    s.free = (0..n).filter(|k| ![0, 1, 3].contains(k)).collect();
-    s.solved = (0..n).filter(|k| [0, 1, 3].contains(k)).collect();
-    s.axes = s
-        .free
-        .iter()
-        .map(|&k| Axis {
-            lo: s.limits[k][0],
-            hi: s.limits[k][1],
-            count: 8,
-        })
-        .collect();
-    s.seeds = kronecker_seeds(&s.solved, &s.limits, 8);
-    s.newton.iterations = 40;
-    s
+    solved_from_grid(
+        grid(chain, &vec![8; chain.n()]),
+        [0.4, 0.1, 0.5],
+        &[0, 1, 3],
+        8,
+    )
 }
 
 /// The reductions every sweep summary makes: min with its argmin, max and the sum of every measure.
@@ -185,10 +184,10 @@ fn gpu_figure(
     })
 }
 
-/// The f64 twin of the measures on the first `count` configurations of the grid.
+/// The f64 twin of the measures on the first `count` configurations of the grid (at most its size: the command
+/// line refuses more).
 fn cpu_figure(chain: &Chain, count: usize, repeat: usize) -> anyhow::Result<SpatialCpuFigure> {
     let spec = spec(chain);
-    let count = count.min(spec.samples() as usize);
     let dir = nalgebra::DVector::from_column_slice(&spec.force_dir);
     let (times, _) = timed(repeat, || {
         let total: f64 = (0..count as u64)

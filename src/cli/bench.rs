@@ -128,6 +128,15 @@ impl BenchSweep {
             )
             .into());
         }
+        let grid = crate::bench::spatial::spec(&chain).samples();
+        if self.cpu_configs as u64 > grid {
+            return Err(crate::util::InputError::new(
+                "cpu-configs",
+                self.cpu_configs,
+                format!("the benchmark's grid of this arm has {grid} configurations"),
+            )
+            .into());
+        }
         let manifold = crate::bench::spatial::manifold_spec(&chain);
         let g = gpu(&self.gpu_opts)?;
         let cpu = (!self.no_cpu).then_some(self.cpu_configs);

@@ -230,6 +230,25 @@ pub fn joint_grid(
     }
 }
 
+/// The manifold sweep of a [`joint_grid`] `grid` holding `target`: the `solved` joints (ascending) solved from
+/// `seeds` [`kronecker_seeds`] over their limits, the others free on their axes of the grid, 40 Newton steps (the
+/// benchmark's and the validation's sweep of the Panda).
+pub fn solved_from_grid(
+    mut grid: ManifoldSpec,
+    target: [f64; 3],
+    solved: &[usize],
+    seeds: usize,
+) -> ManifoldSpec {
+    let n = grid.arm.n();
+    grid.target = target;
+    grid.free = (0..n).filter(|k| !solved.contains(k)).collect();
+    grid.solved = (0..n).filter(|k| solved.contains(k)).collect();
+    grid.axes = grid.free.iter().map(|&k| grid.axes[k]).collect();
+    grid.seeds = kronecker_seeds(&grid.solved, &grid.limits, seeds);
+    grid.newton.iterations = 40;
+    grid
+}
+
 /// `count` seeds for the `solved` joints within `limits`: the Kronecker (R_d) sequence u_c = frac((i + ½) α_c)
 /// with α_c = 1/φ_d^(c+1), φ_d the positive root of x^(d+1) = x + 1 (Roberts 2018), mapped onto each joint's
 /// range. Deterministic, with no random state.

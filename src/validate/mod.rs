@@ -15,6 +15,24 @@ pub use sweep::*;
 use crate::util::budget::{product, Needs};
 use crate::util::InputError;
 
+/// Most configurations per case of the spatial check: the kernel holds a case's grid in one run (below 2³²
+/// samples), and the f64 twin evaluates every configuration (about 10⁵ per second here).
+pub const MAX_SPATIAL_CONFIGS: usize = 1 << 22;
+
+/// Refuses `--spatial-configs` above [`MAX_SPATIAL_CONFIGS`].
+fn check_spatial(configs: usize) -> Result<(), InputError> {
+    if configs > MAX_SPATIAL_CONFIGS {
+        return Err(InputError::new(
+            "spatial-configs",
+            configs,
+            format!(
+                "the spatial check takes at most {MAX_SPATIAL_CONFIGS} configurations per case"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Refuses, before the adapter is opened, a validation that would compare nothing (`--cells 0`, or no arm and
 /// no rollout) or hold more than the memory available: each arm's sweep is held whole on both paths
 /// (fields × cells × 4 B, twice), the rollouts' rows three times (GPU, f64, f64 with the GPU's step).
@@ -31,6 +49,7 @@ pub fn check_sizes(
             "give at least one cell per arm (nothing would be compared)",
         ));
     }
+    check_spatial(spatial_configs)?;
     if arms == 0 && rollouts == 0 && spatial_configs == 0 {
         return Err(InputError::new(
             "arms",

@@ -21,9 +21,7 @@ use crate::gpu::chain::urdf_limits;
 use crate::gpu::manifold::ManifoldKernel;
 use crate::gpu::Gpu;
 use crate::model::chain::{Chain, ChainPoint, JointKind};
-use crate::spec::manifold::{
-    joint_grid, kronecker_seeds, ManifoldEngine, ManifoldSpec, STATUS_VALID,
-};
+use crate::spec::manifold::{joint_grid, solved_from_grid, ManifoldEngine, STATUS_VALID};
 use crate::spec::MEASURES;
 
 /// The largest error of one measure over every case.
@@ -196,11 +194,12 @@ fn measure_case(
     Ok((compared, excluded))
 }
 
-/// The Panda's manifold sweep (`crate::bench::spatial`'s: (0.4, 0.1, 0.5) m, joints 1, 2, 4 solved): every
+/// The Panda's manifold sweep (as `crate::bench::spatial`'s, on 6-value axes: (0.4, 0.1, 0.5) m, joints 1, 2, 4
+/// solved): every
 /// sample in 𝒜 holds the target in f64 and keeps its limits.
 fn manifold_check(gpu: &Gpu, arm: &Arm, limits: &[[f64; 2]]) -> anyhow::Result<ManifoldCheck> {
     let n = arm.n();
-    let mut spec: ManifoldSpec = joint_grid(
+    let grid = joint_grid(
         arm.clone(),
         limits.to_vec(),
         &vec![6; n],
@@ -210,12 +209,7 @@ fn manifold_check(gpu: &Gpu, arm: &Arm, limits: &[[f64; 2]]) -> anyhow::Result<M
         },
         [0.0, 0.6, -0.8],
     );
-    spec.target = [0.4, 0.1, 0.5];
-    spec.free = (0..n).filter(|k| ![0, 1, 3].contains(k)).collect();
-    spec.solved = vec![0, 1, 3];
-    spec.axes = spec.free.iter().map(|&k| spec.axes[k]).collect();
-    spec.seeds = kronecker_seeds(&spec.solved, limits, 8);
-    spec.newton.iterations = 40;
+    let spec = solved_from_grid(grid, [0.4, 0.1, 0.5], &[0, 1, 3], 8);
     let mut k = ManifoldKernel::new(gpu, &spec)?;
     let total = spec.samples() as usize;
     let c = k.run(&spec, 0, total)?;

@@ -43,16 +43,16 @@ pub fn random_point(r: &mut ChaCha8Rng, chain: &Chain) -> ChainPoint {
 
 /// The least s at point 0 over `count` random configurations within the limits, each projected onto 𝒜 moving
 /// every joint (f64 damped least squares to 10⁻¹⁰), kept where the projection lands within the limits: a dense
-/// f64 search of a manifold sweep's manifold.
-pub fn dense_search_min_s(
+/// f64 search of a manifold sweep's manifold. Returns the least s and how many points of 𝒜 it found.
+pub fn dense_search(
     spec: &forcesweep::spec::manifold::ManifoldSpec,
     count: usize,
     seed: u64,
-) -> f64 {
+) -> (f64, usize) {
     use rand::SeedableRng;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let target = spec.twin_target();
-    let mut best = f64::INFINITY;
+    let mut best = (f64::INFINITY, 0);
     for _ in 0..count {
         let q0: Vec<f64> = spec
             .limits
@@ -67,7 +67,8 @@ pub fn dense_search_min_s(
         }
         let dir = glam::DVec3::from_array(spec.force_dir);
         if let Ok(v) = forcesweep::cpu::manifold::measures(&spec.arm, &q, &spec.points, dir) {
-            best = best.min(v[0][4]);
+            best.1 += 1;
+            best.0 = best.0.min(v[0][4]);
         }
     }
     best
