@@ -446,22 +446,34 @@ fn bad_urdf_input_is_one_line_naming_the_file_the_element_and_the_value() {
     assert_eq!(code, 0, "{err}");
 }
 
-/// Monte Carlo studies stay planar and refuse a URDF arm in one line; `sweep` takes one (the self-motion
-/// manifold, `tests/manifold_sweeps.rs`) and refuses a planar arm's target and force point for it, naming the flag.
+/// A Monte Carlo study of a URDF arm refuses a planar arm's keys (naming them) in one line; `sweep` takes one (the
+/// self-motion manifold, `tests/manifold_sweeps.rs`) and refuses a planar arm's target and force point for it,
+/// naming the flag.
 #[test]
-fn montecarlo_refuses_a_urdf_arm_and_sweep_reads_its_inputs_as_spatial() {
+fn a_urdf_study_refuses_planar_keys_and_sweep_reads_its_inputs_as_spatial() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x");
     let out = out.to_str().unwrap();
-    let study = write(tmp.path(), "study.toml", "arm = \"panda\"\n");
-    let (code, _, err) = run(&["montecarlo", "--config", &study, "--out", out]);
-    assert_eq!(code, 1, "{err}");
-    assert_eq!(err.trim().lines().count(), 1, "{err}");
-    assert!(
-        err.contains("planar arms only for now (issue 13)")
-            && err.contains("eval, simulate, sweep and capability"),
-        "{err}"
-    );
+    for (text, says) in [
+        (
+            "arm = \"panda\"\n[initial]\nq_free = [0.1]\nbranch = \"plus\"\n",
+            "initial.q_free: for planar arms",
+        ),
+        (
+            "arm = \"panda\"\ntrajectory = { kind = \"hold\", point = [0.5, 0.0] }\n",
+            "trajectory: 2-D points, but the arm is spatial",
+        ),
+        (
+            "arm = \"panda\"\noptimise = []\n",
+            "optimise: a URDF arm's study names the points of S",
+        ),
+    ] {
+        let study = write(tmp.path(), "study.toml", text);
+        let (code, _, err) = run(&["montecarlo", "--config", &study, "--out", out]);
+        assert_eq!(code, 1, "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(says), "{text}: {err}");
+    }
     for (args, says) in [
         (
             vec![

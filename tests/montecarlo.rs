@@ -458,7 +458,7 @@ fn s_decreases_along_unforced_gpu_rollouts_with_the_inertia_metric() {
     let at = forcesweep::cpu::BodyPoint { link: 1, dist: 1.0 };
     let mut stretch = 0;
     for w in samples.windows(2) {
-        if gap_ratio(&study.model, &w[1][3..], at) > 0.99 {
+        if gap_ratio(study.planar().unwrap(), &w[1][3..], at) > 0.99 {
             break;
         }
         assert!(
@@ -679,7 +679,7 @@ fn batches_run_together_on_the_device_give_each_batch_alone() {
     let batches: Vec<Vec<usize>> = vec![(0..5).collect(), (5..9).collect(), (9..12).collect()];
     let together = run_batches(&study, &batches, &exec, &bar).unwrap();
     assert_eq!(together.len(), 3);
-    let n = study.model.n();
+    let n = study.table();
     for (ks, (rows, saved)) in batches.iter().zip(&together) {
         let (alone, alone_saved) = run_batch(&study, ks, &exec, &bar).unwrap();
         assert_eq!(rows.len(), ks.len() * study.variants(0).len());
@@ -696,8 +696,64 @@ fn batches_run_together_on_the_device_give_each_batch_alone() {
         .all(|n| n.starts_with("d000001_") || n.starts_with("d000007_")));
 }
 
+/// A reduced Panda study: 9 disturbances of 0.3 s, two strategies, pushes that end, one saved trajectory.
+const PANDA: &str = "arm = \"panda\"\nrollouts = 9\nduration = 0.3\nkg_on = 0.05\nsave_trajectories = [4]\n\
+                     strategies = [{ inverse = \"dyn\" }, { inverse = \"pinv\", metric = \"inertia\" }]\n\
+                     [force]\nmagnitude = { uniform = [10, 40] }\nposition = { uniform = [0, 1] }\n\
+                     radius = { uniform = [0, 0.06] }\nonset = { uniform = [0.02, 0.1] }\nduration = 0.1\n";
+
+/// The Panda study with `extra` top-level keys, in a file of its own.
+fn panda_study(dir: &Path, extra: &str) -> String {
+    let p = dir.join(format!("panda{}.toml", extra.len()));
+    std::fs::write(&p, format!("{extra}{PANDA}")).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+/// A Panda study gives the same bytes whole, with another batch size, in three shards merged, and killed after
+/// two batches and resumed (issue 13's done-when); its table is the spatial one.
+fn panda_studies_resume_and_merge_byte_for_byte() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let files = [
+        "rollouts.csv",
+        "rollouts.npy",
+        "baseline.csv",
+        "summary.json",
+        "config.toml",
+        "trajectories/d000004_pinv-inertia_with.csv",
+    ];
+    let (cfg, cfg_b) = (
+        panda_study(t, "batch = 2\n"),
+        panda_study(t, "batch = 4 # another\n"),
+    );
+    shards_merge_exactly(t, &cfg, &cfg_b, &files[..4]);
+    let whole = t.join("panda10-whole");
+    let header = std::fs::read_to_string(whole.join("rollouts.csv")).unwrap();
+    let header = header.lines().next().unwrap();
+    assert!(
+        header.contains(",px,py,pz,fx,fy,fz,magnitude,azimuth_deg,elevation_deg,")
+            && header.ends_with(",reason,limit_joint,limit_t"),
+        "{header}"
+    );
+    let cut = t.join("panda-cut");
+    let mut a = study_args(&cfg, &cut, &[]);
+    let (code, err) = run(&a, &[("FORCESWEEP_STOP_AFTER_BATCHES", "2")]);
+    assert_eq!(code, 1, "{err}");
+    assert!(!cut.exists(), "no output until the study is complete");
+    a.push("--resume");
+    ok(&a);
+    for f in files {
+        assert_eq!(
+            bytes(&whole.join(f)),
+            bytes(&cut.join(f)),
+            "{f} after resuming"
+        );
+    }
+}
+
 common::test_main!(
     cpu: [
+        panda_studies_resume_and_merge_byte_for_byte,
         batches_shards_and_merge_give_the_same_bytes,
         strategies_run_the_same_disturbances_and_a_study_of_inverses_is_one_of_them,
         the_summary_reports_the_change_of_s_and_the_no_force_baseline,

@@ -172,3 +172,57 @@ fn bad_spatial_configs_name_the_key() {
     // the Panda preset's chain: seven joints, fingers off the chain
     assert_eq!(UrdfArm::from_spec("panda", None).unwrap().chain.n(), 7);
 }
+
+/// A run that leaves a joint's limits is marked at the first step whose state is outside them (the joint, from 0,
+/// and the time) and runs on to its end; one that starts outside is marked at step 0; one that stays inside is not.
+/// q7 is redundant for the Panda's position task (its axis passes through the tip), so a tangential push on the
+/// hand turns it freely.
+#[test]
+fn leaving_a_joint_limit_marks_the_run_and_it_goes_on() {
+    let mut q = SimConfig::PANDA_READY.to_vec();
+    let upper = 2.8973;
+    let mut cfg = |q7: f64, fy: f64| {
+        q[6] = q7;
+        SimConfig {
+            duration: 0.4,
+            initial: forcesweep::sim::Initial {
+                q: Some(q.clone()),
+                ..Default::default()
+            },
+            forces: vec![ForceSpec {
+                at: "panda_link7:0.06,0,0.05".into(),
+                force: [0.0, fy, 0.0],
+                on: 0.0,
+                off: Some(0.2),
+            }],
+            gain: vec![],
+            ..SimConfig::panda_hold()
+        }
+    };
+    let inside = Sim::new_spatial(&cfg(upper - 0.01, 0.0)).unwrap();
+    let res = run(&inside, 1);
+    assert!(
+        res.limit.is_none() && res.diverged.is_none(),
+        "{:?}",
+        res.limit
+    );
+    for fy in [30.0, -30.0] {
+        let sim = Sim::new_spatial(&cfg(upper - 0.01, fy)).unwrap();
+        let res = run(&sim, 1);
+        assert!(res.diverged.is_none(), "{:?}", res.diverged);
+        assert_eq!(res.rows.len(), sim.steps + 1, "the run goes on to its end");
+        let first = res.rows.iter().position(|r| r.q[6] > upper);
+        match (fy > 0.0, res.limit, first) {
+            (true, Some(l), Some(k)) => {
+                assert_eq!((l.joint, l.step), (6, k), "{l:?}");
+                assert!((l.t - k as f64 * sim.dt).abs() < 1e-12 && k > 0);
+            }
+            // pushed the other way q7 moves away from the upper limit and stays above the lower one
+            (false, None, None) => assert!(res.rows.iter().all(|r| r.q[6] > -upper)),
+            other => panic!("fy = {fy}: {other:?}"),
+        }
+    }
+    let outside = Sim::new_spatial(&cfg(upper + 0.05, 0.0)).unwrap();
+    let l = run(&outside, 1).limit.expect("starts outside");
+    assert_eq!((l.joint, l.step, l.t), (6, 0, 0.0));
+}

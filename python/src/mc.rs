@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use forcesweep::montecarlo::{
     column_values, run_baseline, run_batch, summary, Column, Exec, Row, SavedTrajectory, Study,
-    StudyConfig,
+    StudyConfig, Table,
 };
 use indicatif::ProgressBar;
 use numpy::PyArray1;
@@ -55,7 +55,7 @@ fn run_all(study: &Study, exec: &Exec) -> PyResult<(Vec<Row>, Vec<SavedTrajector
 
 /// The rows as columns, named and ordered as `rollouts.csv`'s header: int64, bool and float64 arrays, and lists
 /// of text (`inverse`, `strategy`, `reason`), which the Python half turns into string arrays.
-fn columns_dict<'py>(py: Python<'py>, rows: &[Row], n: usize) -> PyResult<Bound<'py, PyDict>> {
+fn columns_dict<'py>(py: Python<'py>, rows: &[Row], n: Table) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, values) in column_values(rows, n) {
         let v: Bound<'py, PyAny> = match values {
@@ -98,7 +98,7 @@ pub fn montecarlo<'py>(
         ))
     })?;
     let (rows, baseline) = rows;
-    let d = columns_dict(py, &rows, study.model.n())?;
+    let d = columns_dict(py, &rows, study.table())?;
     d.set_item(
         "summary",
         json_to_py(py, &summary(&study.cfg, &rows, &baseline, None))?,
@@ -110,14 +110,18 @@ pub fn montecarlo<'py>(
     Ok(d)
 }
 
-/// The default study (every key of a study config with its default) as a dict.
+/// The default study of an arm (every key of a study config with its default; `montecarlo --arm ARM`'s) as a
+/// dict.
 #[pyfunction]
-pub fn default_study(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
-    json_to_py(py, &StudyConfig::default())
+#[pyo3(signature = (arm="paper"))]
+pub fn default_study<'py>(py: Python<'py>, arm: &str) -> PyResult<Bound<'py, PyAny>> {
+    json_to_py(py, &StudyConfig::default_for(arm))
 }
 
-/// The names of the columns of `rollouts.csv` (and of `montecarlo`'s result) for an n-link arm.
+/// The names of the columns of `rollouts.csv` (and of `montecarlo`'s result) for an n-joint arm, planar or
+/// spatial.
 #[pyfunction]
-pub fn columns(n: usize) -> Vec<String> {
-    forcesweep::montecarlo::columns(n)
+#[pyo3(signature = (n, spatial=false))]
+pub fn columns(n: usize, spatial: bool) -> Vec<String> {
+    forcesweep::montecarlo::columns(Table { n, spatial })
 }

@@ -60,7 +60,7 @@ fn time_study(study: &Study, exec: &Exec) -> anyhow::Result<(usize, f64, f64)> {
     let t = Instant::now();
     let (rows, _) = run_batch(study, &ks, exec, &indicatif::ProgressBar::hidden())?;
     let dt = t.elapsed().as_secs_f64();
-    let steps = rows.len() as f64 * (study.templates[0].steps as f64 + 1.0);
+    let steps = rows.len() as f64 * (study.steps() as f64 + 1.0);
     Ok((rows.len(), steps, dt))
 }
 
@@ -96,7 +96,7 @@ pub fn run(
                 steps_per_s: steps / dt,
                 adapter: gpu.describe(),
                 rollouts: count,
-                steps_per_rollout: s.templates[0].steps + 1,
+                steps_per_rollout: s.steps() + 1,
                 elapsed_s: dt,
                 note: "every rollout optimises s (k_g = −20 from t = 0): ∇s and φ̇ at every step",
                 metric: metric.name(),

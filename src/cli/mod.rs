@@ -132,15 +132,6 @@ pub fn open_gpu(cpu: bool, require: bool, opts: &GpuOptions) -> anyhow::Result<O
     }
 }
 
-/// The value parser of `--arm` on the planar-only (GPU) paths: a URDF arm is refused at once, with the paths
-/// that take it.
-pub fn planar_arm(spec: &str) -> Result<String, String> {
-    if crate::model::urdf::is_urdf_spec(spec) {
-        return Err(crate::model::SPATIAL_ONLY_F64.to_string());
-    }
-    Ok(spec.to_string())
-}
-
 /// An error as the command line shows it: the chain of contexts joined by ": ", with the library's neutral input
 /// errors shown under their flags (`grid 2.5: …` becomes `--grid 2.5: …`).
 pub fn message(e: &anyhow::Error) -> String {

@@ -13,6 +13,10 @@ pub struct MonteCarlo {
     /// The study (TOML; every key optional, see the README). Without it: the default study.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The arm: `paper`, `paper:N`, an arm TOML file, `panda` or a URDF file (overrides the study's `arm`;
+    /// without --config, that arm's default study).
+    #[arg(long, allow_hyphen_values = true)]
+    pub arm: Option<String>,
     /// Override the number of disturbances.
     #[arg(long)]
     pub rollouts: Option<usize>,
@@ -60,8 +64,11 @@ impl MonteCarlo {
                 StudyConfig::from_toml(&text, &p.display().to_string())?
                     .beside(p.parent().unwrap_or(std::path::Path::new("")))
             }
-            None => StudyConfig::default(),
+            None => StudyConfig::default_for(self.arm.as_deref().unwrap_or("paper")),
         };
+        if let Some(a) = &self.arm {
+            cfg.arm = a.clone();
+        }
         if let Some(r) = self.rollouts {
             cfg.rollouts = r;
         }

@@ -156,9 +156,9 @@ fn default_gravity() -> f64 {
     9.81
 }
 
-/// Why a planar-only path refuses a URDF arm.
+/// Why a planar-only path (a planar arm's loader, the Python module's `sweep`) refuses a URDF arm.
 pub const SPATIAL_ONLY_F64: &str =
-    "a spatial (URDF) arm: Monte Carlo studies take planar arms only for now (issue 13); URDF arms run in eval, simulate, sweep and capability";
+    "a spatial (URDF) arm where a planar one is needed; URDF arms run in eval, simulate, sweep, capability and montecarlo";
 
 /// Standard gravity used by the presets and as the file default (m/s²).
 pub const GRAVITY: f64 = 9.81;

@@ -9,7 +9,8 @@ use std::fmt::Display;
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 
-use super::study::{Disturbance, Study};
+use super::spatial;
+use super::study::{Disturbance, Study, StudyArm};
 use super::table::Row;
 use crate::cpu::control::{Metric, PhiDot};
 use crate::gpu::rollout::{
@@ -41,9 +42,9 @@ impl<'g> Exec<'g> {
     }
 
     pub fn new(study: &Study, gpu: Option<&'g Gpu>) -> anyhow::Result<Exec<'g>> {
-        Ok(match gpu {
-            Some(g) => Exec::Gpu(RolloutKernel::new(g, study.model.n())?),
-            None => Exec::Cpu,
+        Ok(match (gpu, &study.arm) {
+            (Some(g), StudyArm::Planar { .. }) => Exec::Gpu(RolloutKernel::new(g, study.n())?),
+            _ => Exec::Cpu,
         })
     }
 }
@@ -150,15 +151,17 @@ fn gpu_batch(
     bar: &ProgressBar,
     save: bool,
 ) -> anyhow::Result<(Vec<Row>, Vec<KeyedTrajectory>)> {
+    let StudyArm::Planar { templates, .. } = &study.arm else {
+        anyhow::bail!("the planar rollout kernel runs planar studies");
+    };
     let every = study.cfg.trajectory_every;
-    let traj_len = study
-        .templates
+    let traj_len = templates
         .iter()
         .map(|t| t.steps / every + 1)
         .max()
         .unwrap_or(1);
     let (mut inputs, mut jobs, mut groups, mut slots) = (Vec::new(), Vec::new(), Vec::new(), 0);
-    for (ii, tmpl) in study.templates.iter().enumerate() {
+    for (ii, tmpl) in templates.iter().enumerate() {
         let p = params(tmpl, 0, every, traj_len)?;
         let flags = gpu_flags(study, ii);
         for side in [false, true] {
@@ -189,10 +192,10 @@ fn gpu_batch(
     let mut saved = Vec::new();
     let jobs: Vec<GpuJob> = jobs;
     for ((d, index, inv, o, slot), (st, inp)) in jobs.into_iter().zip(states.iter().zip(&inputs)) {
-        let tmpl = &study.templates[inv];
+        let tmpl = &templates[inv];
         let r = gpu_row(study, tmpl, (d, index, inv, o), st, inp);
         if let Some(slot) = slot {
-            let text = gpu_trajectory(&traj, slot, traj_len, st, tmpl, every, study.model.n());
+            let text = gpu_trajectory(&traj, slot, traj_len, st, tmpl, every, study.n());
             saved.push((d.k, (trajectory_name(d.k, &r.strategy, o), text)));
         }
         rows.push(r);
@@ -234,10 +237,10 @@ fn gpu_input(
     }
     GpuRolloutIn {
         q0,
-        fx: d.force.x as f32,
-        fy: d.force.y as f32,
-        link: d.at.link as u32,
-        dist: d.at.dist as f32,
+        fx: d.force[0] as f32,
+        fy: d.force[1] as f32,
+        link: d.at.link() as u32,
+        dist: d.at.dist() as f32,
         on: step_at(d.onset, dt) as u32,
         off: d.off.map_or(u32::MAX, |o| step_at(o, dt) as u32),
         kg: if o { study.cfg.kg as f32 } else { 0.0 },
@@ -345,12 +348,15 @@ fn cpu_rollout(
     bar: &ProgressBar,
     save: bool,
 ) -> anyhow::Result<(Row, Option<SavedTrajectory>)> {
-    let sim = study.sim(d, inv, o)?;
-    let res = sim_run(&sim, study.cfg.trajectory_every);
+    let every = study.cfg.trajectory_every;
+    let res = match &study.arm {
+        StudyArm::Planar { .. } => sim_run(&study.sim(d, inv, o)?, every),
+        StudyArm::Spatial(s) => sim_run(&spatial::sim(study, s, d, inv, o)?, every),
+    };
     bar.inc(res.steps as u64);
     let r = cpu_row(study, (d, index, inv, o), &res);
     let saved = (save && study.cfg.save_trajectories.contains(&d.k)).then(|| {
-        let mut text = trajectory_header(study.model.n());
+        let mut text = trajectory_header(study.n());
         for row in &res.rows {
             let mut v = vec![row.t, row.e_norm, row.s];
             v.extend(&row.q);
@@ -386,6 +392,10 @@ fn cpu_row(
         r.diverged = true;
         r.diverged_t = dv.t;
         r.reason = dv.reason.clone();
+    }
+    if let Some(l) = res.limit {
+        r.limit_joint = l.joint + 1;
+        r.limit_t = l.t;
     }
     r
 }

@@ -187,12 +187,33 @@ pub enum BranchChoice {
     Random,
 }
 
+/// The initial configuration of every disturbance. A planar arm's: the free joints `q_free` (q1…q_{n−2}) drawn
+/// and the last two solved onto the trajectory's start on `branch` (redrawn where unreachable). A spatial (URDF)
+/// arm's: `q` (its centre, n values) plus a draw of `spread` per joint, projected onto the self-motion manifold
+/// of the trajectory's start by damped least squares, redrawn where that fails or leaves the joint limits.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialDist {
-    /// Free joints q1…q_{n−2}; the last two are solved onto the trajectory's start (redrawn where unreachable).
-    pub q_free: QFree,
-    pub branch: BranchChoice,
+    /// Free joints q1…q_{n−2} (planar arms).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_free: Option<QFree>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub branch: Option<BranchChoice>,
+    /// The centre of the drawn configurations (spatial arms; default: the arm's centre of its limits, or 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q: Option<Vec<f64>>,
+    /// What is added to each joint of `q` before the projection (spatial arms; rad or m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spread: Option<Dist>,
+}
+
+/// A cone of force directions (spatial arms): directions uniform on the cap of the unit sphere within
+/// `half_angle` degrees of `axis` (a world vector, normalised).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cone {
+    pub axis: [f64; 3],
+    pub half_angle: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -200,13 +221,23 @@ pub struct InitialDist {
 pub struct ForceDist {
     /// |F₀| (N).
     pub magnitude: Dist,
-    /// Direction of F₀, degrees from +x.
-    pub direction: Dist,
-    /// Link of A_F, from 1 (default: every link equally likely).
+    /// Direction of F₀, degrees from +x (planar arms; a spatial arm's directions are uniform on the sphere, or
+    /// from `cone`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direction: Option<Dist>,
+    /// The cone of directions (spatial arms; absent: the whole sphere).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cone: Option<Cone>,
+    /// Link of A_F, from 1 (default: every link equally likely). On a spatial arm link k is the body that
+    /// joint k moves.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub link: Option<Dist>,
-    /// Position of A_F along its link, as a fraction of the link's length.
+    /// Position of A_F along its link, as a fraction of the link's length (spatial arms: of the segment from its
+    /// joint to the next joint, or to the tip frame on the last link).
     pub position: Dist,
+    /// Distance of A_F off that segment (spatial arms, m; default 0), in a direction uniform about it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<Dist>,
     /// Onset (s).
     pub onset: Dist,
     /// How long the force lasts (s); absent: to the end.
@@ -285,20 +316,51 @@ fn d_trajectory() -> TrajectorySpec {
 }
 fn d_initial() -> InitialDist {
     InitialDist {
-        q_free: QFree::Each(vec![Dist::Fixed(2.2), Dist::Fixed(-1.2)]),
-        branch: BranchChoice::Minus,
+        q_free: Some(QFree::Each(vec![Dist::Fixed(2.2), Dist::Fixed(-1.2)])),
+        branch: Some(BranchChoice::Minus),
+        q: None,
+        spread: None,
+    }
+}
+/// A spatial arm's initial draw: the centre given by the study (or the arm's), ±0.3 rad on every joint.
+fn d_initial_spatial() -> InitialDist {
+    InitialDist {
+        q_free: None,
+        branch: None,
+        q: None,
+        spread: Some(Dist::Uniform {
+            uniform: [-0.3, 0.3],
+        }),
     }
 }
 fn d_force() -> ForceDist {
     ForceDist {
         magnitude: Dist::Fixed(100.0),
-        direction: Dist::Uniform {
+        direction: Some(Dist::Uniform {
             uniform: [0.0, 360.0],
-        },
+        }),
+        cone: None,
         link: None,
         position: Dist::Uniform {
             uniform: [0.05, 1.0],
         },
+        radius: None,
+        onset: Dist::Fixed(0.2),
+        duration: None,
+    }
+}
+/// A spatial arm's force: 30 N uniform on the sphere at a random point of a random link, 6 cm off its segment
+/// (about the radius of a Panda's links), from 0.2 s.
+fn d_force_spatial() -> ForceDist {
+    ForceDist {
+        magnitude: Dist::Fixed(30.0),
+        direction: None,
+        cone: None,
+        link: None,
+        position: Dist::Uniform {
+            uniform: [0.0, 1.0],
+        },
+        radius: Some(Dist::Fixed(0.06)),
         onset: Dist::Fixed(0.2),
         duration: None,
     }
@@ -310,6 +372,8 @@ fn d_force() -> ForceDist {
 #[serde(from = "StudyConfigFile", into = "StudyConfigFile")]
 pub struct StudyConfig {
     pub arm: String,
+    /// The tip link of a URDF arm (default: the URDF's own, as `simulate` takes it).
+    pub tip: Option<String>,
     pub dt: f64,
     pub duration: f64,
     pub seed: u64,
@@ -333,14 +397,59 @@ pub struct StudyConfig {
     pub trajectory_every: usize,
     /// Disturbances per batch (the unit of progress on disk).
     pub batch: usize,
-    pub trajectory: TrajectorySpec,
+    /// The task reference; None only before a spatial study resolves its default (hold the tip where the
+    /// centre of `initial` puts it).
+    pub trajectory: Option<StudyTrajectory>,
     pub initial: InitialDist,
     pub force: ForceDist,
+}
+
+/// The task reference of a study: in the plane (planar arms) or in space (URDF arms). The file spells both as
+/// `simulate` does (`[trajectory] kind = "hold"`, …); which it is follows from the length of its points.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum StudyTrajectory {
+    Planar(TrajectorySpec),
+    Spatial(TrajectorySpec<3>),
+}
+
+impl<'de> Deserialize<'de> for StudyTrajectory {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<StudyTrajectory, D::Error> {
+        use serde::de::Error;
+        let v = toml::Value::deserialize(d)?;
+        match TrajectorySpec::<2>::deserialize(v.clone()) {
+            Ok(t) => Ok(StudyTrajectory::Planar(t)),
+            Err(planar) => TrajectorySpec::<3>::deserialize(v)
+                .map(StudyTrajectory::Spatial)
+                .map_err(|_| D::Error::custom(planar)),
+        }
+    }
 }
 
 impl Default for StudyConfig {
     fn default() -> Self {
         toml::from_str("").expect("every key has a default")
+    }
+}
+
+/// The point of S of the Panda's default study: the middle of its forearm (the segment from the elbow, joint 4,
+/// to the wrist, joint 5, in panda_link4's frame).
+pub const PANDA_FOREARM: &str = "panda_link4:-0.04125,0.192,0";
+
+/// k_g of the Panda's default study: −200 lowers s at the end of every one of 32 trial pairs (median −0.018
+/// from 0.11), where the paper's −20 moves it by 10⁻⁴ in a second.
+pub const PANDA_KG: f64 = -200.0;
+
+impl StudyConfig {
+    /// The default study of an arm (`montecarlo --arm ARM` without `--config`; a study file that names only its
+    /// arm): the paper's for planar arms; for URDF arms 30 N pushes from 0.2 s uniform on the sphere at random
+    /// points of random links, 6 cm off their segments, initial configurations ±0.3 rad about the centre of the
+    /// limits; for the Panda also 1 s runs, k_g = [`PANDA_KG`] and S at the middle of the forearm
+    /// ([`PANDA_FOREARM`]); another URDF arm's study names its points of S itself.
+    pub fn default_for(arm: &str) -> StudyConfig {
+        let mut file: toml::Table = toml::Table::new();
+        file.insert("arm".into(), toml::Value::String(arm.into()));
+        file.try_into().expect("every key but arm has a default")
     }
 }
 
@@ -351,10 +460,13 @@ impl Default for StudyConfig {
 struct StudyConfigFile {
     #[serde(default = "d_arm")]
     arm: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    tip: Option<String>,
     #[serde(default = "d_dt")]
     dt: f64,
-    #[serde(default = "d_duration")]
-    duration: f64,
+    /// Default: 3 s (1 s for the Panda).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    duration: Option<f64>,
     #[serde(default = "d_seed", with = "seed_serde")]
     seed: u64,
     #[serde(default = "d_rollouts")]
@@ -378,34 +490,43 @@ struct StudyConfigFile {
     compensate_friction: bool,
     #[serde(default = "ControllerConfig::default_phi_dot")]
     phi_dot: PhiDot,
-    #[serde(default = "d_kg")]
-    kg: f64,
+    /// Default: −20 ([`PANDA_KG`] for the Panda).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    kg: Option<f64>,
     #[serde(default = "d_paired")]
     paired: bool,
     #[serde(default)]
     kg_on: f64,
-    #[serde(default = "d_optimise")]
-    optimise: Vec<String>,
+    /// Default: the paper's point for a planar arm; a spatial arm's study names its own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    optimise: Option<Vec<String>>,
     #[serde(default)]
     save_trajectories: Vec<usize>,
     #[serde(default = "d_every")]
     trajectory_every: usize,
     #[serde(default = "d_batch")]
     batch: usize,
-    #[serde(default = "d_trajectory")]
-    trajectory: TrajectorySpec,
-    #[serde(default = "d_initial")]
-    initial: InitialDist,
-    #[serde(default = "d_force")]
-    force: ForceDist,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    trajectory: Option<StudyTrajectory>,
+    /// Defaults by arm family: [`d_initial`], [`d_initial_spatial`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    initial: Option<InitialDist>,
+    /// Defaults by arm family: [`d_force`], [`d_force_spatial`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    force: Option<ForceDist>,
 }
 
 impl From<StudyConfigFile> for StudyConfig {
     fn from(f: StudyConfigFile) -> Self {
+        // the keys a file leaves out default by the arm's family (a planar study's file is read as it always was)
+        let spatial = crate::model::urdf::is_urdf_spec(&f.arm);
+        let panda = f.arm == "panda";
+        let planar =
+            |t: Option<StudyTrajectory>| t.or(Some(StudyTrajectory::Planar(d_trajectory())));
         StudyConfig {
-            arm: f.arm,
+            tip: f.tip,
             dt: f.dt,
-            duration: f.duration,
+            duration: f.duration.unwrap_or(if panda { 1.0 } else { d_duration() }),
             seed: f.seed,
             rollouts: f.rollouts,
             inverses: f.inverses,
@@ -420,16 +541,31 @@ impl From<StudyConfigFile> for StudyConfig {
                 phi_dot: f.phi_dot,
                 ..ControllerConfig::default()
             },
-            kg: f.kg,
+            kg: f.kg.unwrap_or(if panda { PANDA_KG } else { d_kg() }),
             paired: f.paired,
             kg_on: f.kg_on,
-            optimise: f.optimise,
+            optimise: f.optimise.unwrap_or_else(|| match (spatial, panda) {
+                (false, _) => d_optimise(),
+                (true, true) => vec![PANDA_FOREARM.into()],
+                (true, false) => Vec::new(),
+            }),
             save_trajectories: f.save_trajectories,
             trajectory_every: f.trajectory_every,
             batch: f.batch,
-            trajectory: f.trajectory,
-            initial: f.initial,
-            force: f.force,
+            trajectory: if spatial {
+                f.trajectory
+            } else {
+                planar(f.trajectory)
+            },
+            initial: f.initial.unwrap_or_else(if spatial {
+                d_initial_spatial
+            } else {
+                d_initial
+            }),
+            force: f
+                .force
+                .unwrap_or_else(if spatial { d_force_spatial } else { d_force }),
+            arm: f.arm,
         }
     }
 }
@@ -439,8 +575,9 @@ impl From<StudyConfig> for StudyConfigFile {
         let ctl = c.controller;
         StudyConfigFile {
             arm: c.arm,
+            tip: c.tip,
             dt: c.dt,
-            duration: c.duration,
+            duration: Some(c.duration),
             seed: c.seed,
             rollouts: c.rollouts,
             inverses: c.inverses,
@@ -452,16 +589,16 @@ impl From<StudyConfig> for StudyConfigFile {
             metric: ctl.metric,
             compensate_friction: ctl.compensate_friction,
             phi_dot: ctl.phi_dot,
-            kg: c.kg,
+            kg: Some(c.kg),
             paired: c.paired,
             kg_on: c.kg_on,
-            optimise: c.optimise,
+            optimise: Some(c.optimise),
             save_trajectories: c.save_trajectories,
             trajectory_every: c.trajectory_every,
             batch: c.batch,
             trajectory: c.trajectory,
-            initial: c.initial,
-            force: c.force,
+            initial: Some(c.initial),
+            force: Some(c.force),
         }
     }
 }
@@ -502,7 +639,46 @@ impl StudyConfig {
         super::strategy::check(&self.strategies, &self.inverses, &self.controller)?;
         self.force.check(n, self.duration)?;
         self.check_lists()?;
-        match &self.initial.q_free {
+        if self.is_spatial() {
+            self.check_spatial(n)
+        } else {
+            self.check_planar(n)
+        }
+    }
+
+    /// Whether the study's arm is a URDF arm.
+    pub fn is_spatial(&self) -> bool {
+        crate::model::urdf::is_urdf_spec(&self.arm)
+    }
+
+    /// The keys only a planar arm's study takes, and the ones it needs.
+    fn check_planar(&self, n: usize) -> anyhow::Result<()> {
+        let f = &self.force;
+        if self.tip.is_some() {
+            bail!("tip: a planar arm's tip is the end of its last link (tip is for URDF arms)");
+        }
+        if matches!(self.trajectory, Some(StudyTrajectory::Spatial(_))) {
+            bail!("trajectory: 3-D points, but the arm is planar (x, y)");
+        }
+        let i = &self.initial;
+        for (key, given) in [
+            ("initial.q", i.q.is_some()),
+            ("initial.spread", i.spread.is_some()),
+            ("force.cone", f.cone.is_some()),
+            ("force.radius", f.radius.is_some()),
+        ] {
+            if given {
+                bail!("{key}: for URDF arms; a planar arm's study draws initial.q_free and force.direction");
+            }
+        }
+        let Some(d) = &f.direction else {
+            bail!("force.direction: missing (degrees from +x, e.g. {{ uniform = [0, 360] }})");
+        };
+        d.check("force.direction")?;
+        let (Some(q_free), Some(_)) = (&i.q_free, &i.branch) else {
+            bail!("initial: a planar arm's study gives q_free and branch (\"plus\", \"minus\" or \"random\")");
+        };
+        match q_free {
             QFree::Each(v) if v.len() != n - 2 => bail!(
                 "initial.q_free: {} entries, the arm has {} free joints",
                 v.len(),
@@ -514,6 +690,60 @@ impl StudyConfig {
                 }
             }
             QFree::All(d) => d.check("initial.q_free")?,
+        }
+        Ok(())
+    }
+
+    /// The keys only a URDF arm's study takes, and the ones it needs.
+    fn check_spatial(&self, n: usize) -> anyhow::Result<()> {
+        let (f, i) = (&self.force, &self.initial);
+        if matches!(self.trajectory, Some(StudyTrajectory::Planar(_))) {
+            bail!("trajectory: 2-D points, but the arm is spatial (x, y, z)");
+        }
+        for (key, given) in [
+            ("initial.q_free", i.q_free.is_some()),
+            ("initial.branch", i.branch.is_some()),
+            ("force.direction", f.direction.is_some()),
+        ] {
+            if given {
+                bail!("{key}: for planar arms; a URDF arm's study draws initial.q + initial.spread onto the manifold and directions on the sphere (or force.cone)");
+            }
+        }
+        if self.optimise.is_empty() {
+            bail!("optimise: a URDF arm's study names the points of S (LINK:X,Y,Z in that link's frame)");
+        }
+        if let Some(q) = &i.q {
+            if q.len() != n || q.iter().any(|v| !v.is_finite()) {
+                bail!("initial.q = {q:?}: {n} finite joint values needed");
+            }
+        }
+        match &i.spread {
+            Some(d) => d.check("initial.spread")?,
+            None => bail!("initial.spread: missing (what is added to each joint of initial.q, e.g. {{ uniform = [-0.3, 0.3] }})"),
+        }
+        if let Some(r) = &f.radius {
+            r.check("force.radius")?;
+            r.check_within(
+                "force.radius",
+                0.0,
+                f64::INFINITY,
+                "a distance off the link",
+            )?;
+        }
+        if let Some(c) = &f.cone {
+            let len = c.axis.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if !(len.is_finite() && len > 0.0) {
+                bail!(
+                    "force.cone.axis = {:?}: a finite non-zero vector needed",
+                    c.axis
+                );
+            }
+            if !(c.half_angle.is_finite() && (0.0..=180.0).contains(&c.half_angle)) {
+                bail!(
+                    "force.cone.half_angle = {}: degrees from 0 to 180",
+                    c.half_angle
+                );
+            }
         }
         Ok(())
     }
@@ -529,8 +759,17 @@ impl StudyConfig {
     /// The study as its output's `config.toml` records it: a file arm named as the `arm.toml` written beside.
     pub fn recorded(&self) -> StudyConfig {
         StudyConfig {
-            arm: crate::model::recorded_spec(&self.arm, "arm.toml"),
+            arm: crate::model::recorded_spec(&self.arm, self.arm_file()),
             ..self.clone()
+        }
+    }
+
+    /// The name of the copy of a file arm beside the outputs: `arm.toml` (planar) or `arm.urdf`.
+    pub fn arm_file(&self) -> &'static str {
+        if self.is_spatial() {
+            "arm.urdf"
+        } else {
+            "arm.toml"
         }
     }
 
@@ -691,7 +930,6 @@ impl ForceDist {
     fn check(&self, n: usize, duration: f64) -> anyhow::Result<()> {
         for (key, d) in [
             ("force.magnitude", &self.magnitude),
-            ("force.direction", &self.direction),
             ("force.position", &self.position),
             ("force.onset", &self.onset),
         ] {

@@ -15,7 +15,7 @@
 //! Modules, one concern each: [`config`] (the study file and its distributions), [`study`] (the resolved study
 //! and its disturbances), [`table`] (the rows and their one column table), [`batch`] (running a batch on the
 //! GPU or the f64 path), [`summary`](mod@summary) (quantiles, pairs, the ratio's histogram and map, `summary.json`),
-//! [`strategy`] (the strategies compared), [`output`] (the output directory and the figures), [`resume`]
+//! [`strategy`] (the strategies compared), [`spatial`] (studies of URDF arms: their draws and simulations), [`output`] (the output directory and the figures), [`resume`]
 //! (resumable runs), [`run`] (`run.json`), [`report`] (a run from the command line and its report) and [`shard`]
 //! (shards and merging them).
 
@@ -26,18 +26,21 @@ pub mod report;
 pub mod resume;
 pub mod run;
 pub mod shard;
+pub mod spatial;
 pub mod strategy;
 pub mod study;
 pub mod summary;
 pub mod table;
 
 pub use batch::{run_baseline, run_batch, run_batches, Exec, SavedTrajectory};
-pub use config::{BranchChoice, Dist, ForceDist, InitialDist, QFree, StudyConfig};
+pub use config::{
+    BranchChoice, Cone, Dist, ForceDist, InitialDist, QFree, StudyConfig, StudyTrajectory,
+};
 pub use output::{figures, write_outputs};
 pub use report::{report, run_and_report, RunMode, RunRecord};
 pub use resume::run_study;
 pub use shard::{merge, shard_range};
 pub use strategy::{Strategy, StrategySpec};
-pub use study::{strategies, Disturbance, Study};
+pub use study::{strategies, Disturbance, ForcePoint, Segment, SpatialArm, Study, StudyArm};
 pub use summary::{pairs, quantiles, summary, RatioHistogram, StudySummary, RATIO_BINS};
-pub use table::{column_values, columns, read_rows, rows_csv, rows_npy, Column, Row};
+pub use table::{column_values, columns, read_rows, rows_csv, rows_npy, Column, Row, Table};

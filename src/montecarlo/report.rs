@@ -44,9 +44,9 @@ pub fn run_and_report(
     shard: Option<(usize, usize)>,
     mode: RunMode,
 ) -> anyhow::Result<()> {
-    crate::gpu::check_gpu_arm(gpu, study.model.n(), &study.cfg.arm)?;
+    crate::gpu::check_gpu_arm(gpu, study.n(), &study.cfg.arm)?;
     // the files: before any batch runs, against the free space where they go
-    let needs = study.cfg.needs(study.model.n(), study.cfg.steps()?);
+    let needs = study.cfg.needs(study.n(), study.cfg.steps()?);
     Needs { memory: 0, ..needs }.check("rollouts", study.cfg.rollouts, "the study", Some(out))?;
     let run = run_study(study, out, gpu, device, shard, mode)?;
     let s = StudySummary::read(out)?;

@@ -16,6 +16,7 @@ use super::output::write_outputs;
 use super::run::{RunRecord, RUN_FILE};
 use super::shard::shard_range;
 use super::study::Study;
+use super::table::Table;
 use super::table::{read_rows, rows_csv, Row};
 use crate::gpu::Gpu;
 use crate::util::provenance::Provenance;
@@ -172,8 +173,8 @@ fn run_batches(
     show: bool,
 ) -> anyhow::Result<(Vec<Row>, Vec<SavedTrajectory>)> {
     let b = study.cfg.batch;
-    let n = study.model.n();
-    let per = (study.templates[0].steps as u64 + 1) * study.variants(0).len() as u64;
+    let n = study.table();
+    let per = (study.steps() as u64 + 1) * study.variants(0).len() as u64;
     let pb = progress::bar(
         per * (range.end - range.start) as u64,
         "rollouts",
@@ -260,7 +261,7 @@ fn stop(done: usize) -> anyhow::Error {
 fn read_batch(
     file: &Path,
     tfile: &Path,
-    n: usize,
+    n: Table,
 ) -> anyhow::Result<(Vec<Row>, Vec<SavedTrajectory>)> {
     let t: Vec<SavedTrajectory> = serde_json::from_str(&std::fs::read_to_string(tfile)?)?;
     Ok((read_rows(file, n)?, t))
@@ -273,7 +274,7 @@ fn write_batch(
     device: &str,
     saved: &[SavedTrajectory],
     rows: &[Row],
-    n: usize,
+    n: Table,
 ) -> anyhow::Result<()> {
     write_atomic(paths[0], device.as_bytes())?;
     write_atomic(paths[1], serde_json::to_string(saved)?.as_bytes())?;
@@ -289,7 +290,7 @@ fn baseline_batch(
     device: &str,
 ) -> anyhow::Result<Vec<Row>> {
     let file = batches.join("baseline.csv");
-    let n = study.model.n();
+    let n = study.table();
     if file.exists() {
         return read_rows(&file, n);
     }
@@ -355,7 +356,7 @@ pub fn run_study(
     let mixed = crate::util::provenance::device_kinds(&devices).len() > 1;
     write_outputs(&partial, study, &rows, &baseline, &saved, shard, &devices)?;
     let elapsed = t0.elapsed().as_secs_f64();
-    let steps: f64 = rows.len() as f64 * (study.templates[0].steps as f64 + 1.0);
+    let steps: f64 = rows.len() as f64 * (study.steps() as f64 + 1.0);
     let run = RunRecord {
         provenance: Provenance::now(),
         device: device.to_string(),

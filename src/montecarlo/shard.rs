@@ -11,6 +11,7 @@ use super::config::StudyConfig;
 use super::output::write_outputs;
 use super::run::{RunRecord, RUN_FILE};
 use super::study::Study;
+use super::table::Table;
 use super::table::{read_rows, Row};
 use crate::util::provenance::{device_kind, Provenance};
 use crate::util::write_atomic;
@@ -27,7 +28,7 @@ pub fn shard_range(total: usize, shard: Option<(usize, usize)>) -> std::ops::Ran
 fn read_shards(
     dirs: &[PathBuf],
     cfg_text: &str,
-    n: usize,
+    n: Table,
 ) -> anyhow::Result<(Vec<Row>, Vec<SavedTrajectory>)> {
     let mut rows = Vec::new();
     let mut saved = Vec::new();
@@ -59,7 +60,7 @@ fn read_shards(
 
 /// The no-force baseline of the shards: every shard ran it, and they must agree byte for byte (they do when the
 /// shards ran on the same kind of device).
-fn read_baseline(dirs: &[PathBuf], n: usize) -> anyhow::Result<Vec<Row>> {
+fn read_baseline(dirs: &[PathBuf], n: Table) -> anyhow::Result<Vec<Row>> {
     let text = |d: &PathBuf| {
         std::fs::read(d.join("baseline.csv"))
             .with_context(|| format!("merge: {}: no baseline.csv", d.display()))
@@ -161,9 +162,9 @@ pub fn merge(
         toml::from_str(&cfg_text).with_context(|| format!("{}/config.toml", dirs[0].display()))?;
     // a file arm is the arm.toml beside the shard's config
     let study = Study::new(cfg.beside(&dirs[0]))?;
-    let (rows, saved) = read_shards(dirs, &cfg_text, study.model.n())?;
+    let (rows, saved) = read_shards(dirs, &cfg_text, study.table())?;
     check_complete(&study, &rows)?;
-    let baseline = read_baseline(dirs, study.model.n())?;
+    let baseline = read_baseline(dirs, study.table())?;
     let devices = shard_devices(dirs, allow_mixed_devices)?;
     let dir = crate::util::AtomicDir::create(out, overwrite)?;
     write_outputs(dir.path(), &study, &rows, &baseline, &saved, None, &devices)?;

@@ -8,35 +8,107 @@ use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::config::{BranchChoice, QFree, StudyConfig};
+use super::config::{BranchChoice, QFree, StudyConfig, StudyTrajectory};
 use super::strategy::{resolve, Strategy};
 use crate::cpu::ik::{solve_last_two, Branch};
 use crate::cpu::kinematics::BodyPoint;
-use crate::model::Model;
+use crate::model::urdf::UrdfArm;
+use crate::model::{ChainPoint, Model};
 use crate::sim::{ForceSpec, GainStep, Initial, OptimisePoint, Sim, SimConfig};
+use glam::DVec3;
+
+/// Where a disturbance's force acts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ForcePoint {
+    /// A planar arm's point: link and distance from its joint.
+    Planar(BodyPoint),
+    /// A URDF arm's point (its body and offset in that body's frame), at `dist` m along the body's segment
+    /// (from its joint to the next, [`Segment`]) and `radius` m off it.
+    Spatial {
+        point: ChainPoint,
+        dist: f64,
+        radius: f64,
+    },
+}
+
+impl ForcePoint {
+    /// The link, from 0 (the body a spatial arm's joint k moves is link k).
+    pub fn link(&self) -> usize {
+        match self {
+            ForcePoint::Planar(p) => p.link,
+            ForcePoint::Spatial { point, .. } => point.body,
+        }
+    }
+
+    /// The distance along the link (planar) or its segment (spatial), m.
+    pub fn dist(&self) -> f64 {
+        match self {
+            ForcePoint::Planar(p) => p.dist,
+            ForcePoint::Spatial { dist, .. } => *dist,
+        }
+    }
+}
 
 /// One drawn disturbance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Disturbance {
     pub k: usize,
     pub q0: Vec<f64>,
-    pub at: BodyPoint,
-    pub force: Vector2<f64>,
+    pub at: ForcePoint,
+    /// F₀ in the world (a planar arm's z is 0).
+    pub force: [f64; 3],
     pub magnitude: f64,
+    /// Planar: the direction from +x. Spatial: the azimuth of F₀ about z from +x.
     pub direction_deg: f64,
+    /// Spatial: the elevation of F₀ above the xy-plane (planar: 0).
+    pub elevation_deg: f64,
     pub onset: f64,
     pub off: Option<f64>,
+}
+
+/// A spatial link's segment, along which forces are drawn: from its joint's origin (the body frame's origin) to
+/// the next joint's origin, or to the tip frame for the last link, in the body's frame. `axis` (the joint's axis)
+/// stands in for the direction of a segment of zero length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    pub to: DVec3,
+    pub axis: DVec3,
+}
+
+impl Segment {
+    pub fn length(&self) -> f64 {
+        self.to.length()
+    }
+}
+
+/// The arm of a study, with one template simulation per strategy (its force, q0 and gains are replaced per
+/// rollout).
+#[derive(Clone)]
+pub enum StudyArm {
+    Planar { model: Model, templates: Vec<Sim> },
+    Spatial(Box<SpatialArm>),
+}
+
+/// A URDF arm's study parts.
+#[derive(Clone)]
+pub struct SpatialArm {
+    pub arm: UrdfArm,
+    pub templates: Vec<Sim<3, UrdfArm>>,
+    /// Each link's segment ([`Segment`]).
+    pub segments: Vec<Segment>,
+    /// The centre of the initial draws.
+    pub centre: Vec<f64>,
+    /// The link whose own frame is each body's (the name a force point is written with).
+    pub link_names: Vec<String>,
 }
 
 /// A resolved study.
 #[derive(Clone)]
 pub struct Study {
     pub cfg: StudyConfig,
-    pub model: Model,
+    pub arm: StudyArm,
     /// The strategies each disturbance runs with, in index order.
     pub strategies: Vec<Strategy>,
-    /// The template simulation of each strategy (its force, q0 and gains are replaced per rollout).
-    pub templates: Vec<Sim>,
 }
 
 /// The strategies of a study, in the order the rollouts index them ([`super::strategy`]).
@@ -44,11 +116,14 @@ pub fn strategies(cfg: &StudyConfig) -> Vec<Strategy> {
     resolve(&cfg.strategies, &cfg.inverses, &cfg.controller)
 }
 
-/// Draws of the free joints before a study gives up on reaching the trajectory's start.
+/// Draws of the initial configuration before a study gives up on reaching the trajectory's start.
 const Q0_DRAWS: usize = 10_000;
 
 impl Study {
     pub fn new(cfg: StudyConfig) -> anyhow::Result<Study> {
+        if cfg.is_spatial() {
+            return super::spatial::new_study(cfg);
+        }
         let model =
             Model::from_spec(&cfg.arm).map_err(|e| crate::util::InputError::in_config(e, "arm"))?;
         let n = model.n();
@@ -61,12 +136,53 @@ impl Study {
         // the template's q0 is a placeholder: check the trajectory's start can be reached at all by one draw
         let study = Study {
             cfg,
-            model,
+            arm: StudyArm::Planar { model, templates },
             strategies,
-            templates,
         };
         study.disturbance(0)?;
         Ok(study)
+    }
+
+    /// The arm's joints.
+    pub fn n(&self) -> usize {
+        match &self.arm {
+            StudyArm::Planar { model, .. } => model.n(),
+            StudyArm::Spatial(s) => s.arm.chain.n(),
+        }
+    }
+
+    /// The planar arm, for a planar study.
+    pub fn planar(&self) -> Option<&Model> {
+        match &self.arm {
+            StudyArm::Planar { model, .. } => Some(model),
+            StudyArm::Spatial(_) => None,
+        }
+    }
+
+    /// Whether the study's arm is a URDF arm.
+    pub fn is_spatial(&self) -> bool {
+        matches!(self.arm, StudyArm::Spatial(_))
+    }
+
+    /// The steps of every rollout (duration / dt, the same for every strategy).
+    pub fn steps(&self) -> usize {
+        match &self.arm {
+            StudyArm::Planar { templates, .. } => templates[0].steps,
+            StudyArm::Spatial(s) => s.templates[0].steps,
+        }
+    }
+
+    /// The shape of the study's table.
+    pub fn table(&self) -> super::table::Table {
+        super::table::Table {
+            n: self.n(),
+            spatial: self.is_spatial(),
+        }
+    }
+
+    /// The simulation time step (s).
+    pub fn dt(&self) -> f64 {
+        self.cfg.dt
     }
 
     fn sim_config(
@@ -76,6 +192,10 @@ impl Study {
         d: Option<&Disturbance>,
         optimised: bool,
     ) -> SimConfig {
+        let trajectory = match &cfg.trajectory {
+            Some(StudyTrajectory::Planar(t)) => t.clone(),
+            _ => unreachable!("a planar study's trajectory is planar (checked)"),
+        };
         SimConfig {
             arm: cfg.arm.clone(),
             tip: None,
@@ -88,42 +208,39 @@ impl Study {
                 q: Some(q0.to_vec()),
                 ..Initial::default()
             },
-            trajectory: cfg.trajectory.clone(),
+            trajectory,
             forces: d
                 .map(|d| ForceSpec {
-                    at: format!("{}:{}", d.at.link + 1, d.at.dist),
-                    force: [d.force.x, d.force.y],
+                    at: format!("{}:{}", d.at.link() + 1, d.at.dist()),
+                    force: [d.force[0], d.force[1]],
                     on: d.onset,
                     off: d.off,
                 })
                 .into_iter()
                 .collect(),
-            optimise: cfg
-                .optimise
-                .iter()
-                .map(|a| OptimisePoint {
-                    at: a.clone(),
-                    weight: 1.0,
-                })
-                .collect(),
-            gain: vec![GainStep {
-                t: cfg.kg_on,
-                kg: if optimised { cfg.kg } else { 0.0 },
-            }],
+            optimise: optimise_points(cfg),
+            gain: gain(cfg, optimised),
         }
     }
 
     /// q0 of a disturbance: free joints (and branch) drawn until the last two joints reach the trajectory's start.
-    fn draw_q0(&self, r: &mut ChaCha8Rng) -> anyhow::Result<Vec<f64>> {
+    fn draw_q0(
+        &self,
+        model: &Model,
+        x0: Vector2<f64>,
+        r: &mut ChaCha8Rng,
+    ) -> anyhow::Result<Vec<f64>> {
         let cfg = &self.cfg;
-        let n = self.model.n();
-        let x0 = self.templates[0].trajectory.at(0.0).x;
+        let n = model.n();
+        let (Some(q_free), Some(branch)) = (&cfg.initial.q_free, cfg.initial.branch) else {
+            unreachable!("a planar study gives initial.q_free and initial.branch (checked)");
+        };
         for _ in 0..Q0_DRAWS {
-            let free: Vec<f64> = match &cfg.initial.q_free {
+            let free: Vec<f64> = match q_free {
                 QFree::Each(v) => v.iter().map(|d| d.sample(r)).collect(),
                 QFree::All(d) => (0..n - 2).map(|_| d.sample(r)).collect(),
             };
-            let branch = match cfg.initial.branch {
+            let branch = match branch {
                 BranchChoice::Plus => Branch::Plus,
                 BranchChoice::Minus => Branch::Minus,
                 BranchChoice::Random => {
@@ -134,51 +251,67 @@ impl Study {
                     }
                 }
             };
-            if let Ok(q) = solve_last_two(&self.model, &free, x0, branch) {
+            if let Ok(q) = solve_last_two(model, &free, x0, branch) {
                 return Ok(q);
             }
         }
         bail!(
-            "initial.q_free: no draw in 10000 reaches the trajectory's start {:?}",
+            "initial.q_free: no draw in {Q0_DRAWS} reaches the trajectory's start {:?}",
             [x0.x, x0.y]
         )
     }
 
     /// Disturbance k, from its own random stream.
     pub fn disturbance(&self, k: usize) -> anyhow::Result<Disturbance> {
-        let cfg = &self.cfg;
-        let n = self.model.n();
-        let mut r = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let mut r = ChaCha8Rng::seed_from_u64(self.cfg.seed);
         r.set_stream(k as u64);
-        let q0 = self.draw_q0(&mut r)?;
-        let link = match &cfg.force.link {
-            Some(d) => d.sample(&mut r) as usize - 1,
-            None => r.gen_range(0..n),
+        match &self.arm {
+            StudyArm::Planar { model, templates } => {
+                let x0 = templates[0].trajectory.at(0.0).x;
+                let q0 = self.draw_q0(model, x0, &mut r)?;
+                Ok(self.planar_force(model, k, q0, &mut r))
+            }
+            StudyArm::Spatial(s) => super::spatial::disturbance(self, s, k, &mut r),
+        }
+    }
+
+    /// The force of a planar disturbance (after its q0, from the same stream).
+    fn planar_force(
+        &self,
+        model: &Model,
+        k: usize,
+        q0: Vec<f64>,
+        r: &mut ChaCha8Rng,
+    ) -> Disturbance {
+        let f = &self.cfg.force;
+        let link = match &f.link {
+            Some(d) => d.sample(r) as usize - 1,
+            None => r.gen_range(0..model.n()),
         };
-        let frac = cfg.force.position.sample(&mut r).clamp(0.0, 1.0);
+        let frac = f.position.sample(r).clamp(0.0, 1.0);
         let at = BodyPoint {
             link,
-            dist: frac * self.model.links[link].length,
+            dist: frac * model.links[link].length,
         };
-        let magnitude = cfg.force.magnitude.sample(&mut r);
-        let direction_deg = cfg.force.direction.sample(&mut r);
-        let a = direction_deg.to_radians();
-        let onset = cfg.force.onset.sample(&mut r).max(0.0);
-        let off = cfg
-            .force
-            .duration
+        let magnitude = f.magnitude.sample(r);
+        let direction_deg = f
+            .direction
             .as_ref()
-            .map(|d| onset + d.sample(&mut r).max(0.0));
-        Ok(Disturbance {
+            .expect("a planar study has force.direction (checked)")
+            .sample(r);
+        let a = direction_deg.to_radians();
+        let (onset, off) = onset_and_off(f, r);
+        Disturbance {
             k,
             q0,
-            at,
-            force: magnitude * Vector2::new(a.cos(), a.sin()),
+            at: ForcePoint::Planar(at),
+            force: [magnitude * a.cos(), magnitude * a.sin(), 0.0],
             magnitude,
             direction_deg,
+            elevation_deg: 0.0,
             onset,
             off,
-        })
+        }
     }
 
     /// The rollouts of disturbance k: (index, strategy position, optimised).
@@ -197,7 +330,7 @@ impl Study {
     pub fn baseline(&self) -> anyhow::Result<Disturbance> {
         let d = self.disturbance(0)?;
         Ok(Disturbance {
-            force: Vector2::zeros(),
+            force: [0.0; 3],
             magnitude: 0.0,
             ..d
         })
@@ -206,6 +339,10 @@ impl Study {
     /// The f64 simulation of one rollout, with the strategy's controller (as `simulate` runs it: ∇S analytic
     /// unless `cfg.controller.gradient` says otherwise).
     pub fn sim(&self, d: &Disturbance, strategy: usize, optimised: bool) -> anyhow::Result<Sim> {
+        debug_assert!(
+            !self.is_spatial(),
+            "a spatial study's rollouts are spatial::sim's"
+        );
         Sim::new(&Self::sim_config(
             &self.cfg,
             &self.strategies[strategy],
@@ -214,4 +351,33 @@ impl Study {
             optimised,
         ))
     }
+}
+
+/// The onset and the end of a disturbance's force (the last draws of its stream).
+pub(super) fn onset_and_off(
+    f: &super::config::ForceDist,
+    r: &mut ChaCha8Rng,
+) -> (f64, Option<f64>) {
+    let onset = f.onset.sample(r).max(0.0);
+    let off = f.duration.as_ref().map(|d| onset + d.sample(r).max(0.0));
+    (onset, off)
+}
+
+/// The points of S as a simulation takes them (weight 1 each).
+pub(super) fn optimise_points(cfg: &StudyConfig) -> Vec<OptimisePoint> {
+    cfg.optimise
+        .iter()
+        .map(|a| OptimisePoint {
+            at: a.clone(),
+            weight: 1.0,
+        })
+        .collect()
+}
+
+/// The k_g schedule of a rollout: k_g from kg_on where it optimises, 0 where not.
+pub(super) fn gain(cfg: &StudyConfig, optimised: bool) -> Vec<GainStep> {
+    vec![GainStep {
+        t: cfg.kg_on,
+        kg: if optimised { cfg.kg } else { 0.0 },
+    }]
 }

@@ -155,6 +155,30 @@ pub fn ratio_map(ratios: &[(f64, &Row)], model: &Model) -> Vec<f32> {
         .collect()
 }
 
+/// Bins of a spatial study's map over the force's elevation (15° each, −90° to 90°); its other axis is the link.
+pub const SPATIAL_ELEVATION_BINS: usize = 12;
+
+/// The median log10 ratio in each bin of elevation × link of a spatial study (NaN where a bin has no samples),
+/// elevation-major.
+pub fn spatial_ratio_map(ratios: &[(f64, &Row)], n: usize) -> Vec<f32> {
+    let ni = SPATIAL_ELEVATION_BINS;
+    let mut bins: Vec<Vec<f64>> = vec![Vec::new(); ni * n];
+    for (r, row) in ratios {
+        let i = (((row.elevation_deg + 90.0) / 180.0 * ni as f64) as usize).min(ni - 1);
+        let j = (row.link - 1).min(n - 1);
+        bins[i * n + j].push(r.log10());
+    }
+    bins.into_iter()
+        .map(|b| {
+            if b.is_empty() {
+                f32::NAN
+            } else {
+                upper_median(b) as f32
+            }
+        })
+        .collect()
+}
+
 /// `summary.json` of a study. The file's keys are sorted (it is written through a `serde_json::Value`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StudySummary {
@@ -345,7 +369,10 @@ pub fn summary(
             .len(),
         rollouts: rows.len(),
         diverged: rows.iter().filter(|r| r.diverged).count(),
-        columns: columns(rows.first().map_or(0, |r| r.q0.len())),
+        columns: columns(super::table::Table {
+            n: rows.first().map_or(0, |r| r.q0.len()),
+            spatial: cfg.is_spatial(),
+        }),
         by_inverse: super::study::strategies(cfg)
             .iter()
             .map(|st| (st.name.clone(), inverse_summary(rows, baseline, &st.name)))

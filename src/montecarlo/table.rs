@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::{bail, Context};
 
-use super::study::{Disturbance, Study};
+use super::study::{Disturbance, ForcePoint, Study};
 use crate::model::Model;
 
 /// One rollout's outcome: the row of `rollouts.csv`.
@@ -22,8 +22,12 @@ pub struct Row {
     pub dist: f64,
     pub fx: f64,
     pub fy: f64,
+    /// Spatial arms: F₀'s z, the point in its link's frame, F₀'s elevation (the azimuth is `direction_deg`).
+    pub fz: f64,
+    pub point: [f64; 3],
     pub magnitude: f64,
     pub direction_deg: f64,
+    pub elevation_deg: f64,
     pub onset: f64,
     pub off: f64,
     pub q0: Vec<f64>,
@@ -37,6 +41,9 @@ pub struct Row {
     pub diverged: bool,
     pub diverged_t: f64,
     pub reason: String,
+    /// Spatial arms: the first joint (from 1) outside its limits, 0 for none, and when (NaN for none).
+    pub limit_joint: usize,
+    pub limit_t: f64,
 }
 
 impl Row {
@@ -52,8 +59,11 @@ impl Row {
             dist: f64::NAN,
             fx: f64::NAN,
             fy: f64::NAN,
+            fz: f64::NAN,
+            point: [f64::NAN; 3],
             magnitude: f64::NAN,
             direction_deg: f64::NAN,
+            elevation_deg: f64::NAN,
             onset: f64::NAN,
             off: f64::NAN,
             q0: vec![f64::NAN; n],
@@ -66,6 +76,8 @@ impl Row {
             diverged: false,
             diverged_t: f64::NAN,
             reason: String::new(),
+            limit_joint: 0,
+            limit_t: f64::NAN,
         }
     }
 
@@ -78,12 +90,18 @@ impl Row {
             inverse: strategy.inverse.as_str().into(),
             strategy: strategy.name.clone(),
             optimised,
-            link: d.at.link + 1,
-            dist: d.at.dist,
-            fx: d.force.x,
-            fy: d.force.y,
+            link: d.at.link() + 1,
+            dist: d.at.dist(),
+            fx: d.force[0],
+            fy: d.force[1],
+            fz: d.force[2],
+            point: match d.at {
+                ForcePoint::Spatial { point, .. } => point.offset,
+                ForcePoint::Planar(_) => [f64::NAN; 3],
+            },
             magnitude: d.magnitude,
             direction_deg: d.direction_deg,
+            elevation_deg: d.elevation_deg,
             onset: d.onset,
             off: d.off.unwrap_or(f64::NAN),
             q0: d.q0.clone(),
@@ -113,8 +131,13 @@ pub enum Col {
     Dist,
     Fx,
     Fy,
+    Fz,
+    /// Coordinate i of the point in its link's frame (spatial).
+    Point(usize),
     Magnitude,
     DirectionDeg,
+    AzimuthDeg,
+    ElevationDeg,
     Onset,
     Off,
     /// q0 of joint i (from 0).
@@ -129,34 +152,56 @@ pub enum Col {
     Diverged,
     DivergedT,
     Reason,
+    LimitJoint,
+    LimitT,
+}
+
+/// The shape of a study's table: the arm's joints and its family (a spatial arm's table has the 3-D force, the
+/// point in its link's frame, the direction as azimuth and elevation, and the joint-limit flag).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Table {
+    pub n: usize,
+    pub spatial: bool,
+}
+
+impl Table {
+    /// A planar arm's table.
+    pub fn planar(n: usize) -> Table {
+        Table { n, spatial: false }
+    }
 }
 
 /// The instants of `Row::e_at` and `Row::s_at`, as the column names spell them.
 pub const AT: [&str; 4] = ["onset", "kg", "off", "end"];
 
-/// The columns of the table of an n-link arm, in order.
-pub fn table(n: usize) -> Vec<Col> {
+/// The columns of a table, in order.
+pub fn table(t: Table) -> Vec<Col> {
     use Col::*;
-    let mut c = vec![
-        Index,
-        Disturbance,
-        Inverse,
-        Strategy,
-        Optimised,
-        Link,
-        Dist,
-        Fx,
-        Fy,
-        Magnitude,
-        DirectionDeg,
-        Onset,
-        Off,
-    ];
-    c.extend((0..n).map(Q0));
+    let mut c = vec![Index, Disturbance, Inverse, Strategy, Optimised, Link, Dist];
+    if t.spatial {
+        c.extend([
+            Point(0),
+            Point(1),
+            Point(2),
+            Fx,
+            Fy,
+            Fz,
+            Magnitude,
+            AzimuthDeg,
+            ElevationDeg,
+        ]);
+    } else {
+        c.extend([Fx, Fy, Magnitude, DirectionDeg]);
+    }
+    c.extend([Onset, Off]);
+    c.extend((0..t.n).map(Q0));
     c.extend([MaxE, TMaxE, RmsE, FinalE]);
     c.extend((0..AT.len()).map(EAt));
     c.extend((0..AT.len()).map(SAt));
     c.extend([Diverged, DivergedT, Reason]);
+    if t.spatial {
+        c.extend([LimitJoint, LimitT]);
+    }
     c
 }
 
@@ -206,8 +251,12 @@ impl Col {
             Dist => "dist".into(),
             Fx => "fx".into(),
             Fy => "fy".into(),
+            Fz => "fz".into(),
+            Point(i) => ["px", "py", "pz"][i].into(),
             Magnitude => "magnitude".into(),
             DirectionDeg => "direction_deg".into(),
+            AzimuthDeg => "azimuth_deg".into(),
+            ElevationDeg => "elevation_deg".into(),
             Onset => "onset".into(),
             Off => "off".into(),
             Q0(i) => format!("q0_{}", i + 1),
@@ -220,6 +269,8 @@ impl Col {
             Diverged => "diverged".into(),
             DivergedT => "diverged_t".into(),
             Reason => "reason".into(),
+            LimitJoint => "limit_joint".into(),
+            LimitT => "limit_t".into(),
         }
     }
 
@@ -232,6 +283,7 @@ impl Col {
             Strategy => Cell::Text(&r.strategy),
             Optimised => Cell::Flag(r.optimised),
             Link => Cell::Int(r.link),
+            LimitJoint => Cell::Int(r.limit_joint),
             Diverged => Cell::Flag(r.diverged),
             Reason => Cell::Text(&r.reason),
             _ => Cell::Num(self.num(r)),
@@ -245,8 +297,11 @@ impl Col {
             Dist => r.dist,
             Fx => r.fx,
             Fy => r.fy,
+            Fz => r.fz,
+            Point(i) => r.point[i],
             Magnitude => r.magnitude,
-            DirectionDeg => r.direction_deg,
+            DirectionDeg | AzimuthDeg => r.direction_deg,
+            ElevationDeg => r.elevation_deg,
             Onset => r.onset,
             Off => r.off,
             Q0(i) => r.q0[i],
@@ -257,7 +312,9 @@ impl Col {
             EAt(j) => r.e_at[j],
             SAt(j) => r.s_at[j],
             DivergedT => r.diverged_t,
-            Index | Disturbance | Inverse | Strategy | Optimised | Link | Diverged | Reason => {
+            LimitT => r.limit_t,
+            Index | Disturbance | Inverse | Strategy | Optimised | Link | LimitJoint | Diverged
+            | Reason => {
                 unreachable!("{self:?} is not a number column")
             }
         }
@@ -270,8 +327,11 @@ impl Col {
             Dist => &mut r.dist,
             Fx => &mut r.fx,
             Fy => &mut r.fy,
+            Fz => &mut r.fz,
+            Point(i) => &mut r.point[i],
             Magnitude => &mut r.magnitude,
-            DirectionDeg => &mut r.direction_deg,
+            DirectionDeg | AzimuthDeg => &mut r.direction_deg,
+            ElevationDeg => &mut r.elevation_deg,
             Onset => &mut r.onset,
             Off => &mut r.off,
             Q0(i) => &mut r.q0[i],
@@ -282,7 +342,9 @@ impl Col {
             EAt(j) => &mut r.e_at[j],
             SAt(j) => &mut r.s_at[j],
             DivergedT => &mut r.diverged_t,
-            Index | Disturbance | Inverse | Strategy | Optimised | Link | Diverged | Reason => {
+            LimitT => &mut r.limit_t,
+            Index | Disturbance | Inverse | Strategy | Optimised | Link | LimitJoint | Diverged
+            | Reason => {
                 unreachable!("{self:?} is not a number column")
             }
         }
@@ -298,6 +360,7 @@ impl Col {
             Strategy => r.strategy = text.to_string(),
             Optimised => r.optimised = text == "1",
             Link => r.link = text.parse()?,
+            LimitJoint => r.limit_joint = text.parse()?,
             Diverged => r.diverged = text == "1",
             Reason => r.reason = text.to_string(),
             _ => *self.num_mut(r) = text.parse()?,
@@ -318,14 +381,14 @@ pub enum Column {
     Texts(Vec<String>),
 }
 
-/// The table of `rows` (of an n-link arm) column by column, named and ordered as `rollouts.csv`'s header: for
+/// The table of `rows` column by column, named and ordered as `rollouts.csv`'s header: for
 /// callers that hand the rows on as arrays (the Python module).
-pub fn column_values(rows: &[Row], n: usize) -> Vec<(String, Column)> {
-    table(n)
+pub fn column_values(rows: &[Row], t: Table) -> Vec<(String, Column)> {
+    table(t)
         .into_iter()
         .map(|c| {
             let values = match c {
-                Col::Index | Col::Disturbance | Col::Link => Column::Ints(
+                Col::Index | Col::Disturbance | Col::Link | Col::LimitJoint => Column::Ints(
                     rows.iter()
                         .map(|r| match c.get(r) {
                             Cell::Int(v) => v,
@@ -348,9 +411,9 @@ pub fn column_values(rows: &[Row], n: usize) -> Vec<(String, Column)> {
         .collect()
 }
 
-/// Column names of `rollouts.csv` for an n-link arm.
-pub fn columns(n: usize) -> Vec<String> {
-    table(n).into_iter().map(Col::name).collect()
+/// Column names of `rollouts.csv`.
+pub fn columns(t: Table) -> Vec<String> {
+    table(t).into_iter().map(Col::name).collect()
 }
 
 fn csv_line(cols: &[Col], r: &Row) -> String {
@@ -361,6 +424,7 @@ fn csv_line(cols: &[Col], r: &Row) -> String {
 }
 
 fn parse_line(cols: &[Col], line: &str, n: usize) -> anyhow::Result<Row> {
+    // n: the joints of q0
     let f: Vec<&str> = line.split(',').collect();
     if f.len() != cols.len() {
         bail!("{} fields, {} expected", f.len(), cols.len());
@@ -374,9 +438,9 @@ fn parse_line(cols: &[Col], line: &str, n: usize) -> anyhow::Result<Row> {
 }
 
 /// The CSV text of rows (with its header).
-pub fn rows_csv(rows: &[Row], n: usize) -> String {
-    let cols = table(n);
-    let mut s = columns(n).join(",");
+pub fn rows_csv(rows: &[Row], t: Table) -> String {
+    let cols = table(t);
+    let mut s = columns(t).join(",");
     s.push('\n');
     for r in rows {
         s += &csv_line(&cols, r);
@@ -386,30 +450,30 @@ pub fn rows_csv(rows: &[Row], n: usize) -> String {
 }
 
 /// Reads a CSV written by [`rows_csv`].
-pub fn read_rows(path: &Path, n: usize) -> anyhow::Result<Vec<Row>> {
+pub fn read_rows(path: &Path, t: Table) -> anyhow::Result<Vec<Row>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text.lines();
     let header = lines.next().unwrap_or_default();
-    if header != columns(n).join(",") {
+    if header != columns(t).join(",") {
         bail!(
             "{}: not a rollouts table of this study (its header differs)",
             path.display()
         );
     }
-    let cols = table(n);
+    let cols = table(t);
     lines
         .enumerate()
         .map(|(i, l)| {
-            parse_line(&cols, l, n).with_context(|| format!("{} line {}", path.display(), i + 2))
+            parse_line(&cols, l, t.n).with_context(|| format!("{} line {}", path.display(), i + 2))
         })
         .collect()
 }
 
 /// The numeric table as a 2-D f64 `.npy`: the columns of the CSV but the texts `strategy` and `reason`, with
 /// `inverse` as 0 (pinv) or 1 (dyn).
-pub fn rows_npy(rows: &[Row]) -> anyhow::Result<Vec<u8>> {
-    let cols = table(rows.first().map_or(0, |r| r.q0.len()));
+pub fn rows_npy(rows: &[Row], t: Table) -> anyhow::Result<Vec<u8>> {
+    let cols = table(t);
     let mut data = Vec::new();
     for r in rows {
         data.extend(cols.iter().filter_map(|c| c.get(r).npy()));
@@ -441,7 +505,8 @@ mod tests {
     fn the_size_check_bounds_the_columns() {
         for n in 3..=40 {
             assert!(
-                columns(n).len() as u64 <= super::super::config::max_columns(n),
+                columns(Table { n, spatial: true }).len() as u64
+                    <= super::super::config::max_columns(n),
                 "n = {n}"
             );
         }
@@ -467,12 +532,13 @@ mod tests {
                 ..Row::blank(2)
             })
             .collect();
-        let cols = column_values(&rows, 2);
+        let t = Table::planar(2);
+        let cols = column_values(&rows, t);
         assert_eq!(
             cols.iter().map(|c| c.0.clone()).collect::<Vec<_>>(),
-            columns(2)
+            columns(t)
         );
-        let csv = rows_csv(&rows, 2);
+        let csv = rows_csv(&rows, t);
         let lines: Vec<Vec<&str>> = csv
             .lines()
             .skip(1)

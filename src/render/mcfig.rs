@@ -36,6 +36,8 @@ pub struct RatioMapFigure {
     /// Distances along the arm of the joints between links (drawn as lines).
     pub joints: Vec<f64>,
     pub inverse_label: String,
+    pub x_label: String,
+    pub y_label: String,
 }
 
 /// The histogram of the improvement ratio.
@@ -153,13 +155,7 @@ pub fn ratio_map(m: &RatioMapFigure) -> anyhow::Result<Canvas> {
         let (_, py) = r.to_px(0.0, at);
         c.line(r.x, py, r.x + r.w as f32, py, 1.0, LIGHT_GREY);
     }
-    draw_axes(
-        &mut c,
-        &r,
-        "direction of F_{0} (degrees from +x)",
-        "A_{F}: distance from the base along the arm (m)",
-        false,
-    );
+    draw_axes(&mut c, &r, &m.x_label, &m.y_label, false);
     draw_colorbar(
         &mut c,
         600.0,

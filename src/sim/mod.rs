@@ -28,7 +28,9 @@ pub use config::{
     AnySimConfig, ForceSpec, GainStep, Initial, InverseName, OptimisePoint, SimConfig,
     TrajectorySpec,
 };
-pub use run::{run_general, Diverged, Divergence, Row, Sample, SimResult};
+pub use run::{
+    outside_limits, run_general, Diverged, Divergence, LimitExit, Row, Sample, SimResult,
+};
 pub use system::{step_at, Sim, SimArm, StepForce, Switch};
 pub use trajectory::Trajectory;
 

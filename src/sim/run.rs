@@ -103,6 +103,24 @@ impl Diverged {
     }
 }
 
+/// The first instant a run's state was outside a joint's position limits (URDF `<limit lower upper>`): at the
+/// start of step `step` (time `t`), joint `joint` (from 0; the smallest one outside where several are). Leaving
+/// the limits only marks a run; it goes on (the plant has no limit stops, as the GPU kernel has none).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LimitExit {
+    pub t: f64,
+    pub step: usize,
+    pub joint: usize,
+}
+
+/// The joint outside its limits at q, the smallest one (`limits[j]` = [lower, upper], None for none).
+pub fn outside_limits(limits: &[Option<[f64; 2]>], q: &[f64]) -> Option<usize> {
+    limits
+        .iter()
+        .zip(q)
+        .position(|(l, &v)| l.is_some_and(|[lo, hi]| v < lo || v > hi))
+}
+
 /// What a run produced.
 #[derive(Debug, Clone, Serialize)]
 pub struct SimResult {
@@ -114,6 +132,10 @@ pub struct SimResult {
     pub rms_e_norm: f64,
     pub steps: usize,
     pub diverged: Option<Diverged>,
+    /// Where the run first left its joint limits ([`LimitExit`]); absent where it never did (and for arms
+    /// without limits).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub limit: Option<LimitExit>,
 }
 
 impl SimResult {
@@ -152,6 +174,7 @@ pub(super) struct Log {
     t_max: f64,
     sum_e2: f64,
     count: usize,
+    limit: Option<LimitExit>,
 }
 
 impl Log {
@@ -166,6 +189,11 @@ impl Log {
     ) {
         let t = k as f64 * sim.dt;
         let last = k == sim.steps;
+        if self.limit.is_none() {
+            if let Some(joint) = outside_limits(&sim.limits, q) {
+                self.limit = Some(LimitExit { t, step: k, joint });
+            }
+        }
         let e_norm = out.e_norm;
         if e_norm > self.max_e {
             self.max_e = e_norm;
@@ -209,6 +237,7 @@ impl Log {
             t_max: 0.0,
             sum_e2: 0.0,
             count: 0,
+            limit: None,
         }
     }
 
@@ -221,6 +250,7 @@ impl Log {
             rms_e_norm: (self.sum_e2 / self.count.max(1) as f64).sqrt(),
             steps,
             diverged,
+            limit: self.limit,
         }
     }
 }

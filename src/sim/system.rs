@@ -140,6 +140,9 @@ pub struct Sim<const D: usize = 2, A: SimArm<D> = Model> {
     /// (first step, k_g), in order.
     pub gains: Vec<(usize, f64)>,
     pub switches: Vec<Switch>,
+    /// Each joint's position limits [lower, upper] (None: a continuous joint, a planar arm's joints): where a
+    /// run first leaves them is marked ([`super::run::LimitExit`]).
+    pub limits: Vec<Option<[f64; 2]>>,
 }
 
 /// The first step whose start time is at or after t.
@@ -181,6 +184,7 @@ impl<const D: usize, A: SimArm<D>> Sim<D, A> {
         let controller = cfg.controller.controller(n, inverse, points)?;
         let trajectory = Trajectory::new(&cfg.trajectory)?;
         let q0 = model.initial_q(&arm, cfg, trajectory.at(0.0).x)?;
+        let limits = joint_limits(&arm);
         let qd0 = match &cfg.initial.qd {
             Some(v) if v.len() != n || v.iter().any(|x| !x.is_finite()) => {
                 bail!("initial.qd = {v:?}: {n} finite speeds needed")
@@ -200,6 +204,7 @@ impl<const D: usize, A: SimArm<D>> Sim<D, A> {
             forces,
             gains,
             switches: switches(cfg, steps),
+            limits,
         })
     }
 
@@ -220,6 +225,19 @@ impl<const D: usize, A: SimArm<D>> Sim<D, A> {
             .map(|(at, f, _, _)| PointForce { at: *at, force: *f })
             .collect()
     }
+}
+
+/// The position limits of the arm's joints (none for continuous joints).
+fn joint_limits(arm: &Arm) -> Vec<Option<[f64; 2]>> {
+    arm.chain
+        .joints
+        .iter()
+        .map(|j| {
+            j.limits
+                .filter(|_| !j.continuous)
+                .map(|l| [l.lower, l.upper])
+        })
+        .collect()
 }
 
 fn inverse<const D: usize>(cfg: &SimConfig<D>, n: usize) -> anyhow::Result<Inverse> {

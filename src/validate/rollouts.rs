@@ -90,7 +90,7 @@ pub fn rollouts(gpu: &Gpu, seed: u64, count: usize) -> anyhow::Result<RolloutRep
     let (study, alt) = (Study::new(cfg)?, Study::new(alt_cfg)?);
     let ks: Vec<usize> = (0..count).collect();
     // the three runs advance one bar over their rollout-steps (plain lines when stderr is not a terminal)
-    let per = (study.templates[0].steps as u64 + 1) * study.variants(0).len() as u64;
+    let per = (study.steps() as u64 + 1) * study.variants(0).len() as u64;
     let bar =
         crate::util::progress::bar(3 * per * count as u64, "validate rollouts", "steps", true);
     let (g, _) = run_batch(&study, &ks, &Exec::new(&study, Some(gpu))?, &bar)?;
