@@ -351,7 +351,10 @@ fn cpu_rollout(
     let every = study.cfg.trajectory_every;
     let res = match &study.arm {
         StudyArm::Planar { .. } => sim_run(&study.sim(d, inv, o)?, every),
-        StudyArm::Spatial(s) => sim_run(&spatial::sim(study, s, d, inv, o)?, every),
+        StudyArm::Spatial(s) => sim_run(
+            &spatial::sim(&study.cfg, &study.strategies[inv], s, d, o)?,
+            every,
+        ),
     };
     bar.inc(res.steps as u64);
     let r = cpu_row(study, (d, index, inv, o), &res);

@@ -13,7 +13,7 @@
 //! there and `--resume` computes only the missing ones, giving the same outputs as an uninterrupted run.
 //!
 //! Modules, one concern each: [`config`] (the study file and its distributions), [`study`] (the resolved study
-//! and its disturbances), [`table`] (the rows and their one column table), [`batch`] (running a batch on the
+//! and its disturbances), [`disturbance`] (what a study draws and holds per arm family), [`table`] (the rows and their one column table), [`batch`] (running a batch on the
 //! GPU or the f64 path), [`summary`](mod@summary) (quantiles, pairs, the ratio's histogram and map, `summary.json`),
 //! [`strategy`] (the strategies compared), [`spatial`] (studies of URDF arms: their draws and simulations), [`output`] (the output directory and the figures), [`resume`]
 //! (resumable runs), [`run`] (`run.json`), [`report`] (a run from the command line and its report) and [`shard`]
@@ -21,6 +21,7 @@
 
 pub mod batch;
 pub mod config;
+pub mod disturbance;
 pub mod output;
 pub mod report;
 pub mod resume;

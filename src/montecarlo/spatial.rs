@@ -14,11 +14,10 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::config::{StudyConfig, StudyTrajectory};
-use super::strategy::Strategy;
-use super::study::{
-    gain, onset_and_off, optimise_points, strategies, Disturbance, ForcePoint, Segment, SpatialArm,
-    Study, StudyArm,
+use super::disturbance::{
+    gain, onset_and_off, optimise_points, Disturbance, ForcePoint, Segment, SpatialArm,
 };
+use super::strategy::Strategy;
 use crate::cpu::arm::Arm;
 use crate::model::urdf::UrdfArm;
 use crate::model::ChainPoint;
@@ -29,8 +28,11 @@ use crate::util::InputError;
 const Q0_DRAWS: usize = 10_000;
 
 /// Resolves a URDF arm's study: the arm, its defaults (the centre of the joint limits, holding the tip where the
-/// centre puts it), the checks, one template per strategy, and one draw to show the start can be reached.
-pub fn new_study(mut cfg: StudyConfig) -> anyhow::Result<Study> {
+/// centre puts it, both written into the config), the checks and one template per strategy.
+pub fn resolve(
+    mut cfg: StudyConfig,
+    strategies: &[Strategy],
+) -> anyhow::Result<(StudyConfig, SpatialArm)> {
     let arm = UrdfArm::from_spec(&cfg.arm, cfg.tip.as_deref()).map_err(|e| {
         let key = e.key;
         InputError::in_config(e.into(), key)
@@ -56,7 +58,6 @@ pub fn new_study(mut cfg: StudyConfig) -> anyhow::Result<Study> {
             point: [x[0], x[1], x[2]],
         }));
     }
-    let strategies = strategies(&cfg);
     let templates = strategies
         .iter()
         .map(|st| Sim::new_spatial(&sim_config(&cfg, st, &centre, None, false)))
@@ -81,19 +82,16 @@ pub fn new_study(mut cfg: StudyConfig) -> anyhow::Result<Study> {
                 .ok_or_else(|| anyhow::anyhow!("arm: body {k} has no link of its own frame"))
         })
         .collect::<anyhow::Result<_>>()?;
-    let study = Study {
+    Ok((
         cfg,
-        arm: StudyArm::Spatial(Box::new(SpatialArm {
+        SpatialArm {
             arm,
             templates,
             segments,
             centre,
             link_names,
-        })),
-        strategies,
-    };
-    study.disturbance(0)?;
-    Ok(study)
+        },
+    ))
 }
 
 /// The chain and its position task, as the algorithms take them.
@@ -142,10 +140,10 @@ fn sim_config(
 
 /// The f64 simulation of one rollout (as `simulate` would run its config).
 pub fn sim(
-    study: &Study,
+    cfg: &StudyConfig,
+    st: &Strategy,
     s: &SpatialArm,
     d: &Disturbance,
-    strategy: usize,
     optimised: bool,
 ) -> anyhow::Result<Sim<3, UrdfArm>> {
     let ForcePoint::Spatial { point, .. } = d.at else {
@@ -153,19 +151,18 @@ pub fn sim(
     };
     let [x, y, z] = point.offset;
     let at = format!("{}:{x},{y},{z}", s.link_names[point.body]);
-    let st = &study.strategies[strategy];
-    Sim::new_spatial(&sim_config(&study.cfg, st, &d.q0, Some((at, d)), optimised))
+    Sim::new_spatial(&sim_config(cfg, st, &d.q0, Some((at, d)), optimised))
 }
 
 /// Disturbance k of a spatial study from its stream `r` (the order in the module docs).
 pub fn disturbance(
-    study: &Study,
+    cfg: &StudyConfig,
     s: &SpatialArm,
     k: usize,
     r: &mut ChaCha8Rng,
 ) -> anyhow::Result<Disturbance> {
-    let f = &study.cfg.force;
-    let q0 = draw_q0(study, s, r)?;
+    let f = &cfg.force;
+    let q0 = draw_q0(cfg, s, r)?;
     let n = s.centre.len();
     let link = match &f.link {
         Some(d) => d.sample(r) as usize - 1,
@@ -223,9 +220,8 @@ fn direction(cone: Option<&super::config::Cone>, r: &mut ChaCha8Rng) -> DVec3 {
 
 /// q0 of a disturbance: the centre plus a draw of the spread per joint, projected onto the trajectory's start,
 /// redrawn until the projection converges within the joint limits.
-fn draw_q0(study: &Study, s: &SpatialArm, r: &mut ChaCha8Rng) -> anyhow::Result<Vec<f64>> {
-    let spread = study
-        .cfg
+fn draw_q0(cfg: &StudyConfig, s: &SpatialArm, r: &mut ChaCha8Rng) -> anyhow::Result<Vec<f64>> {
+    let spread = cfg
         .initial
         .spread
         .as_ref()

@@ -9,98 +9,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::config::{BranchChoice, QFree, StudyConfig, StudyTrajectory};
+use super::disturbance::{gain, onset_and_off, optimise_points};
+pub use super::disturbance::{Disturbance, ForcePoint, Segment, SpatialArm, StudyArm};
 use super::strategy::{resolve, Strategy};
 use crate::cpu::ik::{solve_last_two, Branch};
 use crate::cpu::kinematics::BodyPoint;
-use crate::model::urdf::UrdfArm;
-use crate::model::{ChainPoint, Model};
-use crate::sim::{ForceSpec, GainStep, Initial, OptimisePoint, Sim, SimConfig};
-use glam::DVec3;
-
-/// Where a disturbance's force acts.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ForcePoint {
-    /// A planar arm's point: link and distance from its joint.
-    Planar(BodyPoint),
-    /// A URDF arm's point (its body and offset in that body's frame), at `dist` m along the body's segment
-    /// (from its joint to the next, [`Segment`]) and `radius` m off it.
-    Spatial {
-        point: ChainPoint,
-        dist: f64,
-        radius: f64,
-    },
-}
-
-impl ForcePoint {
-    /// The link, from 0 (the body a spatial arm's joint k moves is link k).
-    pub fn link(&self) -> usize {
-        match self {
-            ForcePoint::Planar(p) => p.link,
-            ForcePoint::Spatial { point, .. } => point.body,
-        }
-    }
-
-    /// The distance along the link (planar) or its segment (spatial), m.
-    pub fn dist(&self) -> f64 {
-        match self {
-            ForcePoint::Planar(p) => p.dist,
-            ForcePoint::Spatial { dist, .. } => *dist,
-        }
-    }
-}
-
-/// One drawn disturbance.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Disturbance {
-    pub k: usize,
-    pub q0: Vec<f64>,
-    pub at: ForcePoint,
-    /// F₀ in the world (a planar arm's z is 0).
-    pub force: [f64; 3],
-    pub magnitude: f64,
-    /// Planar: the direction from +x. Spatial: the azimuth of F₀ about z from +x.
-    pub direction_deg: f64,
-    /// Spatial: the elevation of F₀ above the xy-plane (planar: 0).
-    pub elevation_deg: f64,
-    pub onset: f64,
-    pub off: Option<f64>,
-}
-
-/// A spatial link's segment, along which forces are drawn: from its joint's origin (the body frame's origin) to
-/// the next joint's origin, or to the tip frame for the last link, in the body's frame. `axis` (the joint's axis)
-/// stands in for the direction of a segment of zero length.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Segment {
-    pub to: DVec3,
-    pub axis: DVec3,
-}
-
-impl Segment {
-    pub fn length(&self) -> f64 {
-        self.to.length()
-    }
-}
-
-/// The arm of a study, with one template simulation per strategy (its force, q0 and gains are replaced per
-/// rollout).
-#[derive(Clone)]
-pub enum StudyArm {
-    Planar { model: Model, templates: Vec<Sim> },
-    Spatial(Box<SpatialArm>),
-}
-
-/// A URDF arm's study parts.
-#[derive(Clone)]
-pub struct SpatialArm {
-    pub arm: UrdfArm,
-    pub templates: Vec<Sim<3, UrdfArm>>,
-    /// Each link's segment ([`Segment`]).
-    pub segments: Vec<Segment>,
-    /// The centre of the initial draws.
-    pub centre: Vec<f64>,
-    /// The link whose own frame is each body's (the name a force point is written with).
-    pub link_names: Vec<String>,
-}
+use crate::model::Model;
+use crate::sim::{ForceSpec, Initial, Sim, SimConfig};
 
 /// A resolved study.
 #[derive(Clone)]
@@ -122,7 +37,15 @@ const Q0_DRAWS: usize = 10_000;
 impl Study {
     pub fn new(cfg: StudyConfig) -> anyhow::Result<Study> {
         if cfg.is_spatial() {
-            return super::spatial::new_study(cfg);
+            let strategies = strategies(&cfg);
+            let (cfg, arm) = super::spatial::resolve(cfg, &strategies)?;
+            let study = Study {
+                cfg,
+                arm: StudyArm::Spatial(Box::new(arm)),
+                strategies,
+            };
+            study.disturbance(0)?;
+            return Ok(study);
         }
         let model =
             Model::from_spec(&cfg.arm).map_err(|e| crate::util::InputError::in_config(e, "arm"))?;
@@ -169,14 +92,6 @@ impl Study {
         match &self.arm {
             StudyArm::Planar { templates, .. } => templates[0].steps,
             StudyArm::Spatial(s) => s.templates[0].steps,
-        }
-    }
-
-    /// The shape of the study's table.
-    pub fn table(&self) -> super::table::Table {
-        super::table::Table {
-            n: self.n(),
-            spatial: self.is_spatial(),
         }
     }
 
@@ -271,7 +186,7 @@ impl Study {
                 let q0 = self.draw_q0(model, x0, &mut r)?;
                 Ok(self.planar_force(model, k, q0, &mut r))
             }
-            StudyArm::Spatial(s) => super::spatial::disturbance(self, s, k, &mut r),
+            StudyArm::Spatial(s) => super::spatial::disturbance(&self.cfg, s, k, &mut r),
         }
     }
 
@@ -351,33 +266,4 @@ impl Study {
             optimised,
         ))
     }
-}
-
-/// The onset and the end of a disturbance's force (the last draws of its stream).
-pub(super) fn onset_and_off(
-    f: &super::config::ForceDist,
-    r: &mut ChaCha8Rng,
-) -> (f64, Option<f64>) {
-    let onset = f.onset.sample(r).max(0.0);
-    let off = f.duration.as_ref().map(|d| onset + d.sample(r).max(0.0));
-    (onset, off)
-}
-
-/// The points of S as a simulation takes them (weight 1 each).
-pub(super) fn optimise_points(cfg: &StudyConfig) -> Vec<OptimisePoint> {
-    cfg.optimise
-        .iter()
-        .map(|a| OptimisePoint {
-            at: a.clone(),
-            weight: 1.0,
-        })
-        .collect()
-}
-
-/// The k_g schedule of a rollout: k_g from kg_on where it optimises, 0 where not.
-pub(super) fn gain(cfg: &StudyConfig, optimised: bool) -> Vec<GainStep> {
-    vec![GainStep {
-        t: cfg.kg_on,
-        kg: if optimised { cfg.kg } else { 0.0 },
-    }]
 }

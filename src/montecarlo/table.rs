@@ -171,6 +171,16 @@ impl Table {
     }
 }
 
+impl Study {
+    /// The shape of the study's table.
+    pub fn table(&self) -> Table {
+        Table {
+            n: self.n(),
+            spatial: self.is_spatial(),
+        }
+    }
+}
+
 /// The instants of `Row::e_at` and `Row::s_at`, as the column names spell them.
 pub const AT: [&str; 4] = ["onset", "kg", "off", "end"];
 
