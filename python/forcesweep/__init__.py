@@ -212,9 +212,11 @@ def scenario(name):
     return _native.scenario(name)
 
 
-def default_study():
-    """The default Monte Carlo study (every key of the study config with its default) as a dict."""
-    return _native.default_study()
+def default_study(arm="paper"):
+    """The default Monte Carlo study of an arm (every key of the study config with its default, as
+    ``forcesweep montecarlo --arm ARM`` runs it) as a dict: the paper's, or for a URDF arm ("panda", a .urdf
+    file) the spatial keys (initial.q and spread, force radius and cone, a 3-D trajectory)."""
+    return _native.default_study(arm)
 
 
 def _trajectory(text):
@@ -233,8 +235,9 @@ def montecarlo(study=None, device="auto"):
         ``default_study()``), the path of such a file, or None for the default study.
     device: "auto", "gpu" or "cpu" (as for ``sweep``).
 
-    Returns a dict: one array per column of the CLI's ``rollouts.csv`` (names from ``columns(n)``: int64
-    ``index``, ``disturbance``, ``link``; bool ``optimised``, ``diverged``; str ``inverse``, ``strategy``, ``reason``; float64
+    Returns a dict: one array per column of the CLI's ``rollouts.csv`` (names from ``columns(n)``, or
+    ``columns(n, spatial=True)`` for a URDF arm's study: int64 ``index``, ``disturbance``, ``link`` (and
+    ``limit_joint``); bool ``optimised``, ``diverged``; str ``inverse``, ``strategy``, ``reason``; float64
     the rest), ``summary`` (``summary.json``), ``trajectories`` (the saved ones: name → ``t``, ``e_norm``,
     ``s``, ``q``), ``device``, ``engine`` and ``elapsed_s``.
     """

@@ -128,11 +128,11 @@ def montecarlo(study: Optional[Config] = None, device: Device = "auto") -> dict[
     """A Monte Carlo force study: one array per column of rollouts.csv, summary (summary.json),
     trajectories, device, engine, elapsed_s."""
 
-def default_study() -> dict[str, Any]:
-    """The default Monte Carlo study as a dict."""
+def default_study(arm: str = "paper") -> dict[str, Any]:
+    """The default Monte Carlo study of an arm (planar or URDF) as a dict."""
 
-def columns(n: int) -> list[str]:
-    """The column names of rollouts.csv (and of montecarlo's result) for an n-link arm."""
+def columns(n: int, spatial: bool = False) -> list[str]:
+    """The column names of rollouts.csv (and of montecarlo's result) for an n-joint arm, planar or spatial."""
 
 def gpu_adapter() -> Optional[str]:
     """The GPU adapter forcesweep uses ("name (backend, type)"), or None where there is none."""

@@ -101,3 +101,36 @@ def test_bad_studies_raise_value_error_with_the_cli_message(cli_error, tmp_path)
         fs.montecarlo({"rollouts": 4, "colour": 1})
     with pytest.raises(ValueError, match="device"):
         fs.montecarlo({"rollouts": 4}, device="fpga")
+
+
+PANDA = {
+    "arm": "panda",
+    "rollouts": 4,
+    "duration": 0.2,
+    "save_trajectories": [2],
+    "force": {"magnitude": 30.0, "position": {"uniform": [0.0, 1.0]}, "radius": 0.05, "onset": 0.02,
+              "cone": {"axis": [0.0, 0.0, -1.0], "half_angle": 45.0}},
+}
+
+
+@pytest.mark.parametrize("device", gpu_devices())
+def test_a_panda_study_equals_the_cli_study(cli, tmp_path, device):
+    d = fs.default_study("panda")
+    assert d["arm"] == "panda" and d["optimise"] == ["panda_link4:-0.04125,0.192,0"] and d["kg"] == -200.0
+    assert "q_free" not in d["initial"] and d["force"]["radius"] == 0.06
+    toml = tmp_path / "panda.toml"
+    toml.write_text(
+        'arm = "panda"\nrollouts = 4\nduration = 0.2\nsave_trajectories = [2]\n[force]\nmagnitude = 30.0\n'
+        "position = { uniform = [0.0, 1.0] }\nradius = 0.05\nonset = 0.02\n"
+        "cone = { axis = [0.0, 0.0, -1.0], half_angle = 45.0 }\n"
+    )
+    out = tmp_path / "mc"
+    cli("montecarlo", "--config", toml, f"--{device}", "--out", out)
+    res = fs.montecarlo(PANDA, device=device)
+    header = (out / "rollouts.csv").read_text().split("\n")[0].split(",")
+    assert header == fs.columns(7, spatial=True) == res["summary"]["columns"]
+    assert res["summary"] == json.loads((out / "summary.json").read_text())
+    # every push points within 45° of straight down
+    f = np.column_stack([res["fx"], res["fy"], res["fz"]])
+    assert np.all(-f[:, 2] / np.linalg.norm(f, axis=1) >= np.cos(np.radians(45.0)) - 1e-12)
+    assert res["limit_joint"].dtype == np.int64

@@ -9,6 +9,7 @@ use std::fmt::Display;
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 
+use super::chain_batch::chain_batch;
 use super::spatial;
 use super::study::{Disturbance, Study, StudyArm};
 use super::table::Row;
@@ -17,6 +18,7 @@ use crate::gpu::rollout::{
     params, reason, GpuRolloutIn, GpuRolloutState, Group, RolloutKernel, Spec, FLAG_COMP_FRICTION,
     FLAG_DYN, FLAG_INERTIA, FLAG_PHI_DOT_ZERO,
 };
+use crate::gpu::chain_rollout::ChainRolloutKernel;
 use crate::gpu::Gpu;
 use crate::sim::{run as sim_run, step_at, InverseName, Sim, SimResult};
 
@@ -26,6 +28,8 @@ pub type SavedTrajectory = (String, String);
 /// Who runs the rollouts: the compiled GPU kernel (built once per study), or the f64 path.
 pub enum Exec<'g> {
     Gpu(RolloutKernel<'g>),
+    /// The spatial rollout kernel, for a URDF arm's study.
+    Chain(ChainRolloutKernel<'g>),
     Cpu,
 }
 
@@ -37,6 +41,7 @@ impl<'g> Exec<'g> {
     pub fn disturbances_per_run(&self, study: &Study) -> usize {
         match self {
             Exec::Gpu(kernel) => (kernel.capacity() / study.variants(0).len().max(1)).max(1),
+            Exec::Chain(kernel) => (kernel.capacity() / study.variants(0).len().max(1)).max(1),
             Exec::Cpu => study.cfg.batch,
         }
     }
@@ -44,7 +49,8 @@ impl<'g> Exec<'g> {
     pub fn new(study: &Study, gpu: Option<&'g Gpu>) -> anyhow::Result<Exec<'g>> {
         Ok(match (gpu, &study.arm) {
             (Some(g), StudyArm::Planar { .. }) => Exec::Gpu(RolloutKernel::new(g, study.n())?),
-            _ => Exec::Cpu,
+            (Some(g), StudyArm::Spatial(s)) => Exec::Chain(ChainRolloutKernel::new(g, &s.arm.chain)?),
+            (None, _) => Exec::Cpu,
         })
     }
 }
@@ -74,10 +80,7 @@ pub fn run_batches(
         .flatten()
         .map(|&k| study.disturbance(k))
         .collect::<anyhow::Result<_>>()?;
-    let (rows, saved) = match exec {
-        Exec::Gpu(kernel) => gpu_batch(study, &ds, kernel, bar, true)?,
-        Exec::Cpu => cpu_batch(study, &ds, bar, true)?,
-    };
+    let (rows, saved) = exec_batch(study, &ds, exec, (bar, true))?;
     let which: std::collections::HashMap<usize, usize> = batches
         .iter()
         .enumerate()
@@ -102,22 +105,36 @@ pub fn run_batches(
 pub fn run_baseline(study: &Study, exec: &Exec) -> anyhow::Result<Vec<Row>> {
     let ds = [study.baseline()?];
     let bar = ProgressBar::hidden();
-    let (mut rows, _) = match exec {
-        Exec::Gpu(kernel) => gpu_batch(study, &ds, kernel, &bar, false)?,
-        Exec::Cpu => cpu_batch(study, &ds, &bar, false)?,
-    };
+    let (mut rows, _) = exec_batch(study, &ds, exec, (&bar, false))?;
     rows.sort_by_key(|r| r.index);
     Ok(rows)
 }
 
+/// Every rollout of `ds` on `exec` (`save`: with the trajectories the study asks for).
+fn exec_batch(
+    study: &Study,
+    ds: &[Disturbance],
+    exec: &Exec,
+    (bar, save): (&ProgressBar, bool),
+) -> anyhow::Result<(Vec<Row>, Vec<KeyedTrajectory>)> {
+    match (exec, &study.arm) {
+        (Exec::Gpu(kernel), _) => gpu_batch(study, ds, kernel, bar, save),
+        (Exec::Chain(kernel), StudyArm::Spatial(s)) => chain_batch(study, s, ds, kernel, (bar, save)),
+        (Exec::Chain(_), StudyArm::Planar { .. }) => {
+            anyhow::bail!("the spatial rollout kernel runs URDF arms' studies")
+        }
+        (Exec::Cpu, _) => cpu_batch(study, ds, bar, save),
+    }
+}
+
 /// The file name of a saved trajectory.
-fn trajectory_name(k: usize, strategy: &str, optimised: bool) -> String {
+pub(super) fn trajectory_name(k: usize, strategy: &str, optimised: bool) -> String {
     let side = if optimised { "with" } else { "without" };
     format!("d{k:06}_{strategy}_{side}.csv")
 }
 
 /// The header of a saved trajectory: t, ‖e‖, s, q1…qn.
-fn trajectory_header(n: usize) -> String {
+pub(super) fn trajectory_header(n: usize) -> String {
     let mut h = String::from("t,e_norm,s");
     for i in 1..=n {
         h += &format!(",q{i}");
@@ -126,7 +143,7 @@ fn trajectory_header(n: usize) -> String {
 }
 
 /// One line of a saved trajectory (f32 samples of the GPU are written as f32).
-fn trajectory_line<T: Display>(v: &[T]) -> String {
+pub(super) fn trajectory_line<T: Display>(v: &[T]) -> String {
     let mut line = v
         .iter()
         .map(|x| format!("{x}"))
@@ -140,7 +157,7 @@ fn trajectory_line<T: Display>(v: &[T]) -> String {
 type GpuJob<'d> = (&'d Disturbance, usize, usize, bool, Option<usize>);
 
 /// A saved trajectory with its disturbance.
-type KeyedTrajectory = (usize, SavedTrajectory);
+pub(super) type KeyedTrajectory = (usize, SavedTrajectory);
 
 /// Every rollout of `ds` in one kernel run: one group per strategy and side (the rollouts without optimisation,
 /// then those with it), each dispatched with its own specialised pipeline, all of them advancing together.
@@ -195,7 +212,12 @@ fn gpu_batch(
         let tmpl = &templates[inv];
         let r = gpu_row(study, tmpl, (d, index, inv, o), st, inp);
         if let Some(slot) = slot {
-            let text = gpu_trajectory(&traj, slot, traj_len, st, tmpl, every, study.n());
+            let text = slot_trajectory(
+                &traj,
+                (slot, traj_len),
+                (st.diverged, st.div_step),
+                (tmpl.steps, every, study.n()),
+            );
             saved.push((d.k, (trajectory_name(d.k, &r.strategy, o), text)));
         }
         rows.push(r);
@@ -252,29 +274,52 @@ fn gpu_input(
     }
 }
 
-/// The row of a GPU rollout from its final state.
-fn gpu_row(
-    study: &Study,
-    tmpl: &Sim,
-    (d, index, inv, o): (&Disturbance, usize, usize, bool),
-    st: &GpuRolloutState,
-    inp: &GpuRolloutIn,
+/// What a GPU kernel's final state says of a rollout (both kernels' states carry these).
+pub(super) struct Outcome {
+    pub diverged: u32,
+    pub div_step: u32,
+    pub max_e: f32,
+    pub max_step: u32,
+    pub sum_e2: f32,
+    pub e_at: [f32; 4],
+    pub s_at: [f32; 4],
+}
+
+impl From<&GpuRolloutState> for Outcome {
+    fn from(st: &GpuRolloutState) -> Outcome {
+        Outcome {
+            diverged: st.diverged,
+            div_step: st.div_step,
+            max_e: st.max_e,
+            max_step: st.max_step,
+            sum_e2: st.sum_e2,
+            e_at: st.e_at,
+            s_at: st.s_at,
+        }
+    }
+}
+
+/// The row of a GPU rollout from its outcome: `steps` and `dt` of its run, `at_steps` the steps of the force's
+/// onset, the k_g step and the force's end, `reason` the kernel's divergence codes as text.
+pub(super) fn outcome_row(
+    mut r: Row,
+    (steps, dt): (usize, f64),
+    st: &Outcome,
+    at_steps: [u32; 3],
+    reason: impl Fn(u32) -> String,
 ) -> Row {
-    let dt = tmpl.dt;
-    let mut r = Row::base(study, d, index, inv, o);
     let evaluated = if st.diverged != 0 {
         st.div_step as f64
     } else {
-        tmpl.steps as f64 + 1.0
+        steps as f64 + 1.0
     };
     r.max_e = st.max_e as f64;
     r.t_max_e = st.max_step as f64 * dt;
     r.rms_e = (st.sum_e2 as f64 / evaluated.max(1.0)).sqrt();
     let reached = |step: u32| st.diverged == 0 || step < st.div_step;
-    let at_steps = [inp.on, inp.kg_on, inp.off, tmpl.steps as u32];
+    let at_steps = [at_steps[0], at_steps[1], at_steps[2], steps as u32];
     for j in 0..4 {
-        if at_steps[j] as usize <= tmpl.steps && reached(at_steps[j]) && (j < 3 || st.diverged == 0)
-        {
+        if at_steps[j] as usize <= steps && reached(at_steps[j]) && (j < 3 || st.diverged == 0) {
             r.e_at[j] = st.e_at[j] as f64;
             r.s_at[j] = st.s_at[j] as f64;
         }
@@ -283,29 +328,42 @@ fn gpu_row(
     if st.diverged != 0 {
         r.diverged = true;
         r.diverged_t = st.div_step as f64 * dt;
-        r.reason = reason(st.diverged)
-            .map(|d| d.to_string())
-            .unwrap_or_default();
+        r.reason = reason(st.diverged);
     }
     r
 }
 
-/// The CSV text of the trajectory in `slot` of the kernel's trajectory buffer (up to where it diverged).
-fn gpu_trajectory(
-    traj: &[f32],
-    slot: usize,
-    traj_len: usize,
-    st: &GpuRolloutState,
+/// The row of a GPU rollout from its final state.
+fn gpu_row(
+    study: &Study,
     tmpl: &Sim,
-    every: usize,
-    n: usize,
+    (d, index, inv, o): (&Disturbance, usize, usize, bool),
+    st: &GpuRolloutState,
+    inp: &GpuRolloutIn,
+) -> Row {
+    outcome_row(
+        Row::base(study, d, index, inv, o),
+        (tmpl.steps, tmpl.dt),
+        &st.into(),
+        [inp.on, inp.kg_on, inp.off],
+        |c| reason(c).map(|d| d.to_string()).unwrap_or_default(),
+    )
+}
+
+/// The CSV text of the trajectory in `slot` of a kernel's trajectory buffer (up to where it diverged: its
+/// divergence code and step in `diverged`; `steps` of the run, one sample of 3 + n floats every `every`).
+pub(super) fn slot_trajectory(
+    traj: &[f32],
+    (slot, traj_len): (usize, usize),
+    diverged: (u32, u32),
+    (steps, every, n): (usize, usize, usize),
 ) -> String {
     let w = 3 + n;
     let mut text = trajectory_header(n);
-    let last = if st.diverged != 0 {
-        st.div_step as usize
+    let last = if diverged.0 != 0 {
+        diverged.1 as usize
     } else {
-        tmpl.steps
+        steps
     };
     for k in 0..=(last / every).min(traj_len - 1) {
         text += &trajectory_line(&traj[(slot * traj_len + k) * w..][..w]);
