@@ -40,12 +40,14 @@ pub fn kernel_source(kernel: &str, n: usize, consts: &[WgslConst]) -> String {
 
 pub mod capability;
 pub mod chain;
+pub mod chain_rollout;
 pub mod chain_stages;
 pub mod compact;
 pub mod heatmap;
 pub mod manifold;
 pub mod reduce;
 pub mod rollout;
+pub mod rounds;
 pub mod stages;
 pub mod sweep;
 

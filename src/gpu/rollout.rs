@@ -9,11 +9,11 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use bytemuck::{Pod, Zeroable};
 use indicatif::ProgressBar;
-use wgpu::util::DeviceExt;
 
+use super::rounds::{run_rounds, RoundBuffers, RoundGroup, RoundParams};
 use super::Gpu;
 use crate::sim::{Divergence, Sim, Trajectory};
 
@@ -269,8 +269,7 @@ pub struct RolloutKernel<'g> {
     n: usize,
 }
 
-/// Steps per dispatch: short enough for a responsive device.
-pub const STEPS_PER_DISPATCH: u32 = 100;
+pub use super::rounds::STEPS_PER_DISPATCH;
 
 /// Rollouts that keep a discrete GPU busy in one dispatch: 2¹⁷. An H100 holds 132 SMs × 2048 resident
 /// invocations = 270 k, and this kernel's registers (its private arrays: positions, H's factor, three gradients)
@@ -344,7 +343,7 @@ impl<'g> RolloutKernel<'g> {
     /// Runs `inputs` to the end and returns their final states and the saved trajectories (`slots` ×
     /// `traj_len` samples of 3 + n floats: t, ‖e‖, s, q). `groups` cut the inputs into runs of one pipeline and
     /// one set of parameters each (covering them); each group is dispatched on its own, so that no workgroup
-    /// mixes two specialisations, and every group advances in the same submissions.
+    /// mixes two specialisations, and every group advances in the same submissions ([`super::rounds`]).
     pub fn run(
         &self,
         inputs: &[GpuRolloutIn],
@@ -352,184 +351,44 @@ impl<'g> RolloutKernel<'g> {
         slots: usize,
         bar: &ProgressBar,
     ) -> anyhow::Result<(Vec<GpuRolloutState>, Vec<f32>)> {
-        let gpu = self.gpu;
-        let dev = &gpu.device;
         if inputs.is_empty() || groups.is_empty() {
             return Ok((Vec::new(), Vec::new()));
         }
-        let traj_samples = groups[0].params.traj_len as usize;
-        if groups
-            .iter()
-            .any(|g| g.params.traj_len as usize != traj_samples)
-            || groups.iter().map(|g| g.range.len()).sum::<usize>() != inputs.len()
-        {
-            bail!("the rollout groups do not cover the inputs with one trajectory length");
-        }
-        let n = inputs.len();
-        let state_bytes = (n * std::mem::size_of::<GpuRolloutState>()) as u64;
-        if state_bytes > dev.limits().max_storage_buffer_binding_size {
-            bail!("{n} rollouts do not fit one buffer; run them in smaller batches");
-        }
-        let in_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("rollout inputs"),
-            contents: bytemuck::cast_slice(inputs),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let zeros = vec![GpuRolloutState::zeroed(); n];
-        let state_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("rollout states"),
-            contents: bytemuck::cast_slice(&zeros),
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        });
-        let per_slot = traj_samples * (3 + self.n);
-        let traj_len = (slots * per_slot).max(1);
-        if (traj_len * 4) as u64 > dev.limits().max_storage_buffer_binding_size {
-            bail!(
-                "{slots} saved trajectories of {} samples do not fit one GPU buffer; save fewer \
-                 (save_trajectories) or decimate more (trajectory_every)",
-                traj_samples
-            );
-        }
-        let traj_buf = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("rollout trajectories"),
-            size: (traj_len * 4) as u64,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let mut dispatches = self.dispatches(groups, [&in_buf, &state_buf, &traj_buf])?;
-        let total_steps = groups
-            .iter()
-            .map(|g| g.params.total_steps)
-            .max()
-            .unwrap_or(0);
-        self.advance(&mut dispatches, total_steps, bar)?;
-        let states: Vec<GpuRolloutState> = read(gpu, &state_buf, state_bytes)?;
-        let traj: Vec<f32> = if slots > 0 {
-            read(gpu, &traj_buf, (traj_len * 4) as u64)?
-        } else {
-            Vec::new()
-        };
-        Ok((states, traj))
-    }
-
-    /// One [`Dispatch`] per non-empty group: its pipeline, its parameters (`first` and `rollouts` its range)
-    /// and their buffer, bound beside the shared inputs, states and trajectories.
-    fn dispatches(
-        &self,
-        groups: &[Group],
-        shared: [&wgpu::Buffer; 3],
-    ) -> anyhow::Result<Vec<Dispatch>> {
-        let (gpu, dev) = (self.gpu, &self.gpu.device);
-        let [in_buf, state_buf, traj_buf] = shared;
-        let mut dispatches = Vec::new();
+        let mut rounds = Vec::with_capacity(groups.len());
+        // an empty group is never dispatched, so its pipeline is not compiled
         for g in groups.iter().filter(|g| !g.range.is_empty()) {
-            let pipeline = self.pipeline(g.spec)?;
-            let params_buf = dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("rollout params"),
-                size: std::mem::size_of::<GpuRolloutParams>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let layout = pipeline.get_bind_group_layout(0);
-            let bind = gpu.bind_buffers(
-                "rollout",
-                &layout,
-                &[&params_buf, in_buf, state_buf, traj_buf],
-            )?;
-            let mut p = g.params;
-            p.first = g.range.start as u32;
-            p.rollouts = g.range.end as u32;
-            dispatches.push(Dispatch {
-                pipeline,
-                params_buf,
-                bind,
-                params: p,
-                count: g.range.len() as u32,
+            rounds.push(RoundGroup {
+                pipeline: self.pipeline(g.spec)?,
+                range: g.range.clone(),
+                params: g.params,
             });
         }
-        Ok(dispatches)
-    }
-
-    /// Submits rounds until every rollout reached the last step: each round advances every group
-    /// [`STEPS_PER_DISPATCH`] steps (one dispatch per group, one submission), and the one that reaches the last
-    /// step also evaluates the final state.
-    fn advance(
-        &self,
-        dispatches: &mut [Dispatch],
-        total_steps: u32,
-        bar: &ProgressBar,
-    ) -> anyhow::Result<()> {
-        let (gpu, dev) = (self.gpu, &self.gpu.device);
-        let mut begin = 0u32;
-        loop {
-            let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("rollout"),
-            });
-            {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("rollout"),
-                    timestamp_writes: None,
-                });
-                for d in dispatches.iter_mut() {
-                    d.params.step_begin = begin;
-                    d.params.step_count = STEPS_PER_DISPATCH;
-                    gpu.queue
-                        .write_buffer(&d.params_buf, 0, bytemuck::bytes_of(&d.params));
-                    let groups = d.count.div_ceil(super::WORKGROUP);
-                    let gx = groups.min(dev.limits().max_compute_workgroups_per_dimension);
-                    pass.set_pipeline(&d.pipeline);
-                    pass.set_bind_group(0, &d.bind, &[]);
-                    pass.dispatch_workgroups(gx, groups.div_ceil(gx), 1);
-                }
-            }
-            let idx = gpu.queue.submit([enc.finish()]);
-            dev.poll(wgpu::PollType::Wait {
-                submission_index: Some(idx),
-                timeout: None,
-            })
-            .context("waiting for the rollout kernel")?;
-            let steps = STEPS_PER_DISPATCH.min(total_steps.saturating_sub(begin));
-            let n: u64 = dispatches.iter().map(|d| d.count as u64).sum();
-            bar.inc(steps as u64 * n);
-            begin += STEPS_PER_DISPATCH;
-            if begin >= total_steps {
-                break;
-            }
-        }
-        Ok(())
+        let bufs = RoundBuffers {
+            leading: &[],
+            inputs,
+            slots,
+            sample_floats: 3 + self.n,
+        };
+        run_rounds(self.gpu, "rollout", &rounds, bufs, bar)
     }
 }
 
-/// One group's dispatch: its pipeline, parameters and bindings.
-struct Dispatch {
-    pipeline: Arc<wgpu::ComputePipeline>,
-    params_buf: wgpu::Buffer,
-    bind: wgpu::BindGroup,
-    params: GpuRolloutParams,
-    count: u32,
-}
+impl RoundParams for GpuRolloutParams {
+    fn set_range(&mut self, first: u32, end: u32) {
+        self.first = first;
+        self.rollouts = end;
+    }
 
-fn read<T: Pod>(gpu: &Gpu, buf: &wgpu::Buffer, size: u64) -> anyhow::Result<Vec<T>> {
-    let dev = &gpu.device;
-    let staging = dev.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("rollout readback"),
-        size,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-        label: Some("rollout readback"),
-    });
-    enc.copy_buffer_to_buffer(buf, 0, &staging, 0, size);
-    let idx = gpu.queue.submit([enc.finish()]);
-    let slice = staging.slice(..);
-    gpu.map_read(&slice, idx, "rollout results")?;
-    let out = {
-        let view = slice
-            .get_mapped_range()
-            .context("reading the rollout results")?;
-        bytemuck::cast_slice::<u8, T>(&view).to_vec()
-    };
-    staging.unmap();
-    Ok(out)
+    fn set_round(&mut self, begin: u32, count: u32) {
+        self.step_begin = begin;
+        self.step_count = count;
+    }
+
+    fn total_steps(&self) -> u32 {
+        self.total_steps
+    }
+
+    fn traj_len(&self) -> u32 {
+        self.traj_len
+    }
 }
