@@ -520,3 +520,80 @@ fn capability_mirrors_match_naga_layout() {
     }
     assert!(!forcesweep::gpu::capability::SHADER.contains("const NONE"));
 }
+
+#[test]
+fn chain_rollout_mirrors_match_naga_layout() {
+    use forcesweep::gpu::chain_rollout::{
+        self, GpuChainRolloutIn, GpuChainRolloutParams, GpuChainRolloutState, Spec,
+    };
+    macro_rules! members {
+        ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
+    }
+    let module = naga::front::wgsl::parse_str(&chain_rollout::specialise(7))
+        .expect("chain_rollout.wgsl parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    check(
+        &module,
+        &layouter,
+        "Params",
+        size_of::<GpuChainRolloutParams>(),
+        align_of::<GpuChainRolloutParams>(),
+        members!(GpuChainRolloutParams: rollouts, step_begin, step_count, total_steps, dt, hess_h, speed_limit,
+            n_points, traj_kind, traj_every, traj_len, first, kp, kv, traj, kn, kk, points, point_body),
+    );
+    check(
+        &module,
+        &layouter,
+        "ChainRolloutIn",
+        size_of::<GpuChainRolloutIn>(),
+        align_of::<GpuChainRolloutIn>(),
+        members!(GpuChainRolloutIn: q0, force, offset, body, on, off, kg, kg_on, traj_slot, _pad0, _pad1),
+    );
+    check(
+        &module,
+        &layouter,
+        "ChainRolloutState",
+        size_of::<GpuChainRolloutState>(),
+        align_of::<GpuChainRolloutState>(),
+        members!(GpuChainRolloutState: q_fix, qd, step, diverged, div_step, max_step, max_e, sum_e2,
+            limit_joint, limit_step, done, _pad0, _pad1, _pad2, e_at, s_at),
+    );
+    // the constants come from Rust, and every chain size and specialisation validates
+    for (c, v) in chain_rollout::WGSL_CONSTANTS {
+        assert_eq!(wgsl_u32(&module, c), Some(v), "chain_rollout: const {c}");
+        assert!(
+            !chain_rollout::SHADER.contains(&format!("const {c}:")),
+            "chain_rollout: const {c} is declared in WGSL"
+        );
+    }
+    let specs = [
+        Spec::new(chain_rollout::FLAG_DYN | chain_rollout::FLAG_INERTIA, true, 1),
+        Spec::new(0, true, 2),
+        Spec::new(chain_rollout::FLAG_PHI_DOT_ZERO | chain_rollout::FLAG_COMP_FRICTION, true, 1),
+        Spec::new(chain_rollout::FLAG_DYN, false, 1),
+    ];
+    for n in 3..=MAX_LINKS {
+        for spec in specs {
+            let src = chain_rollout::specialise_for(n, spec);
+            let module = naga::front::wgsl::parse_str(&src)
+                .unwrap_or_else(|e| panic!("chain_rollout n = {n}: {e}"));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::empty(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("chain_rollout n = {n}, {spec:?}: {e:?}"));
+        }
+    }
+    for c in [
+        chain_rollout::DIV_NONFINITE,
+        chain_rollout::DIV_SINGULAR,
+        chain_rollout::DIV_INERTIA,
+        chain_rollout::DIV_SPEED,
+        chain_rollout::DIV_RANGE,
+    ] {
+        assert!(chain_rollout::reason(c).is_some(), "code {c}");
+    }
+    assert!(chain_rollout::reason(0).is_none());
+}
