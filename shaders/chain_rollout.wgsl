@@ -570,6 +570,25 @@ fn wraps(k: u32) -> bool {
     return joint_word(k, 3u).w < 0.5 && lim.x <= -3.0e38 && lim.y >= 3.0e38;
 }
 
+// The fixed-point coordinate qf (q as f32) advanced by dq: exactly, by the rounded increment, where |dq| ≤ 1 rad
+// (m), the only case of a run that is not diverging; else from q + dq in f32 (a wrapping joint reduced to
+// [−π, π] first; a joint that does not wrap has passed ±Q_RANGE if it does not fit, which the caller reports).
+// A non-finite dq leaves qf as it was (the caller reports it).
+fn advanced(qf: i32, q: f32, dq: f32, wrap: bool) -> i32 {
+    if (!finite(dq)) {
+        return qf;
+    }
+    if (abs(dq) <= 1.0) {
+        var v = qf + i32(round(dq * Q_SCALE));
+        v = select(v, v - Q_TURN, wrap && v > Q_WRAP);
+        v = select(v, v + Q_TURN, wrap && v < -Q_WRAP);
+        return v;
+    }
+    var x = q + dq;
+    x = select(x, x - 6.2831855 * round(x * 0.15915494), wrap);
+    return select(qf, i32(round(x * Q_SCALE)), abs(x) <= Q_RANGE);
+}
+
 // The outcome of one RK4 step: the new fixed-point q, q̇, and why the state ends the run (0: it does not).
 struct Advance {
     qf: array<i32, N>,
@@ -598,25 +617,22 @@ fn rk4(qf0: array<i32, N>, q: array<f32, N>, qd: array<f32, N>, held: array<f32,
     let a4 = accel_at(q, v3, dt, v4, held);
     var out: Advance;
     out.qf = qf0;
+    // the f64 path's order (crate::sim::run::check_state): not finite, then too fast; then what only the fixed
+    // point refuses, a joint that does not wrap leaving ±Q_RANGE
     var bad = !(a2.ok && a3.ok && a4.ok);
     var fast = false;
     var range = false;
     for (var k = 0u; k < N; k++) {
         let dq = dt / 6.0 * (qd[k] + 2.0 * v2[k] + 2.0 * v3[k] + v4[k]);
-        bad = bad || !finite(dq) || abs(dq) > 1.0;
+        bad = bad || !finite(dq);
         let wrap = wraps(k);
         range = range || (!wrap && abs(q[k] + dq) > Q_RANGE);
-        if (!bad && !range) {
-            var v = out.qf[k] + i32(round(dq * Q_SCALE));
-            v = select(v, v - Q_TURN, wrap && v > Q_WRAP);
-            v = select(v, v + Q_TURN, wrap && v < -Q_WRAP);
-            out.qf[k] = v;
-        }
+        out.qf[k] = advanced(out.qf[k], q[k], dq, wrap);
         out.qd[k] = qd[k] + dt / 6.0 * (a1[k] + 2.0 * a2.qdd[k] + 2.0 * a3.qdd[k] + a4.qdd[k]);
         bad = bad || !finite(out.qd[k]);
         fast = fast || abs(out.qd[k]) > P.speed_limit;
     }
-    out.code = select(select(select(0u, DIV_SPEED, fast), DIV_RANGE, range), DIV_NONFINITE, bad);
+    out.code = select(select(select(0u, DIV_RANGE, range), DIV_SPEED, fast), DIV_NONFINITE, bad);
     return out;
 }
 

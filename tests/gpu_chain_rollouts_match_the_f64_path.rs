@@ -7,8 +7,9 @@
 //!
 //! The f64 twin runs with the kernel's step of φ̇ (HESS_STEP_F32), as the validation of the planar kernel does,
 //! so that only f32 arithmetic separates the two. Tolerances: a stage is compared relative to its own scale, at
-//! 2e-3 for τ and q̈ (f32's unit roundoff u = 6e-8 times the conditioning of H, κ(H) ≲ 10³ on the Panda, and of
-//! J J#, and the chain's parameters rounded to f32) and 1e-2 for ∇S (it inherits the accuracy of the top singular
+//! 2e-4 for τ and q̈ (f32's unit roundoff u = 6e-8 times the conditioning of H, κ(H) ≲ 10³ on the Panda, and of
+//! J J#, and the chain's parameters rounded to f32; measured worst 1.1e-5 and 2.2e-6) and 2e-3 for ∇S (measured
+//! worst 4e-5) (it inherits the accuracy of the top singular
 //! vectors of J H⁻¹ J_Fᵀ, u·λ₁/(λ₁ − λ₂), and differentiates κ(H)-conditioned solves; cases whose singular gap
 //! λ₂/λ₁ > 0.9 are skipped because there the singular vectors, and ∇s itself, are ill-defined); whole rollouts at
 //! the validation's 2e-3 relative + 1e-5 absolute (crate::validate::rollouts::ROLLOUT_REL, ROLLOUT_ABS).
@@ -99,7 +100,12 @@ fn input(sim: &Sim<3, UrdfArm>, slot: Option<u32>) -> GpuChainRolloutIn {
     g.off = u32::MAX;
     if let Some((at, f, on, off)) = sim.forces.first() {
         g.force = [f.x as f32, f.y as f32, f.z as f32, 0.0];
-        g.offset = [at.offset[0] as f32, at.offset[1] as f32, at.offset[2] as f32, 0.0];
+        g.offset = [
+            at.offset[0] as f32,
+            at.offset[1] as f32,
+            at.offset[2] as f32,
+            0.0,
+        ];
         g.body = at.body as u32;
         g.on = *on as u32;
         g.off = (*off).min(u32::MAX as usize) as u32;
@@ -115,7 +121,11 @@ fn input(sim: &Sim<3, UrdfArm>, slot: Option<u32>) -> GpuChainRolloutIn {
 
 fn spec(sim: &Sim<3, UrdfArm>) -> Spec {
     let optimised = sim.gains.iter().any(|g| g.1 != 0.0);
-    Spec::new(flags(&sim.controller), optimised, sim.controller.points.len())
+    Spec::new(
+        flags(&sim.controller),
+        optimised,
+        sim.controller.points.len(),
+    )
 }
 
 /// Runs simulations of one chain on the kernel, each its own group, saving every trajectory every `every` steps.
@@ -222,7 +232,10 @@ fn first_step_stages_match_the_f64_controller() {
                 s.controller.phi_dot = phi_dot;
                 s.controller.compensate_friction = fric;
                 disturb(&mut s, &mut r, 0.0, 0.5, -10.0, 0.0);
-                let qd: Vec<f64> = random_qd(&mut r, chain.n()).iter().map(|v| *v as f32 as f64).collect();
+                let qd: Vec<f64> = random_qd(&mut r, chain.n())
+                    .iter()
+                    .map(|v| *v as f32 as f64)
+                    .collect();
                 sims.push(s);
                 qds.push(qd);
             }
@@ -233,7 +246,10 @@ fn first_step_stages_match_the_f64_controller() {
                 for (k, x) in qd.iter().enumerate() {
                     v[k] = *x as f32;
                 }
-                let out = kernel.probe(spec(s), &p, &[input(s, None)], &[v]).unwrap().remove(0);
+                let out = kernel
+                    .probe(spec(s), &p, &[input(s, None)], &[v])
+                    .unwrap()
+                    .remove(0);
                 assert_eq!(out.code, 0, "{name}: the probe diverged");
                 let arm = &s.arm;
                 let q = &s.q0;
@@ -242,7 +258,11 @@ fn first_step_stages_match_the_f64_controller() {
                 let tau = DVector::from_iterator(chain.n(), out.tau.iter().map(|v| *v as f64));
                 let e_tau = (&tau - &f64out.tau).norm() / f64out.tau.norm().max(1.0);
                 worst_tau = worst_tau.max(e_tau);
-                assert!(e_tau < 2e-3, "{name} {inverse:?} {metric:?}: τ {tau} vs {}", f64out.tau);
+                assert!(
+                    e_tau < 2e-4,
+                    "{name} {inverse:?} {metric:?}: τ {tau} vs {}",
+                    f64out.tau
+                );
                 // q̈ of the plant under the kernel's own τ and the force
                 let (at, f, _, _) = s.forces[0];
                 let forces = [ChainForce {
@@ -253,7 +273,7 @@ fn first_step_stages_match_the_f64_controller() {
                 let g_qdd = DVector::from_iterator(chain.n(), out.qdd.iter().map(|v| *v as f64));
                 let e_qdd = (&g_qdd - &qdd).norm() / qdd.norm().max(1.0);
                 worst_qdd = worst_qdd.max(e_qdd);
-                assert!(e_qdd < 2e-3, "{name}: q̈ {g_qdd} vs {qdd}");
+                assert!(e_qdd < 2e-4, "{name}: q̈ {g_qdd} vs {qdd}");
                 // ∇s where the top singular value is well separated
                 let p = s.controller.points[0].at;
                 let jf = arm.point_jacobian(q, p);
@@ -267,7 +287,7 @@ fn first_step_stages_match_the_f64_controller() {
                 let gg = DVector::from_iterator(chain.n(), out.grad.iter().map(|v| *v as f64));
                 let e_g = (&gg - &g).norm() / g.norm().max(1e-3 * s_f64);
                 worst_grad = worst_grad.max(e_g);
-                assert!(e_g < 1e-2, "{name}: ∇s {gg} vs {g}");
+                assert!(e_g < 2e-3, "{name}: ∇s {gg} vs {g}");
                 close(&format!("{name}: S"), out.s as f64, f64out.s);
                 compared += 1;
             }
@@ -301,52 +321,96 @@ fn disturbed_hold_rollouts_match_the_f64_path() {
         for (i, (s, st)) in sims.iter().zip(&states).enumerate() {
             let res = run(s, every);
             let what = format!("{name} rollout {i}");
-            assert!(res.diverged.is_none(), "{what}: the f64 run diverged: {:?}", res.diverged);
-            assert_eq!(st.diverged, 0, "{what}: the kernel diverged at {}", st.div_step);
+            assert!(
+                res.diverged.is_none(),
+                "{what}: the f64 run diverged: {:?}",
+                res.diverged
+            );
+            assert_eq!(
+                st.diverged, 0,
+                "{what}: the kernel diverged at {}",
+                st.div_step
+            );
             assert_eq!(st.step as usize, s.steps, "{what}");
             close(&format!("{what}: max ‖e‖"), st.max_e as f64, res.max_e_norm);
             let end = res.sample("end").unwrap();
             close(&format!("{what}: final ‖e‖"), st.e_at[3] as f64, end.e_norm);
             close(&format!("{what}: final S"), st.s_at[3] as f64, end.s);
             let on = res.sample("force 1 on").unwrap();
-            close(&format!("{what}: ‖e‖ at the onset"), st.e_at[0] as f64, on.e_norm);
+            close(
+                &format!("{what}: ‖e‖ at the onset"),
+                st.e_at[0] as f64,
+                on.e_norm,
+            );
             close(&format!("{what}: S at the onset"), st.s_at[0] as f64, on.s);
             let off = res.sample("force 1 off").unwrap();
-            close(&format!("{what}: ‖e‖ at the force's end"), st.e_at[2] as f64, off.e_norm);
-            close(&format!("{what}: S at the force's end"), st.s_at[2] as f64, off.s);
+            close(
+                &format!("{what}: ‖e‖ at the force's end"),
+                st.e_at[2] as f64,
+                off.e_norm,
+            );
+            close(
+                &format!("{what}: S at the force's end"),
+                st.s_at[2] as f64,
+                off.s,
+            );
             let n = chain.n();
             for (row, sample) in res.rows.iter().zip(trajs[i].chunks(3 + n)) {
                 close(&format!("{what}: t"), sample[0] as f64, row.t);
-                close(&format!("{what}: ‖e‖ at t = {:.3}", row.t), sample[1] as f64, row.e_norm);
-                close(&format!("{what}: S at t = {:.3}", row.t), sample[2] as f64, row.s);
+                close(
+                    &format!("{what}: ‖e‖ at t = {:.3}", row.t),
+                    sample[1] as f64,
+                    row.e_norm,
+                );
+                close(
+                    &format!("{what}: S at t = {:.3}", row.t),
+                    sample[2] as f64,
+                    row.s,
+                );
             }
             let q = q_of(st, n);
             let qf = &res.rows.last().unwrap().q;
             for k in 0..n {
-                assert!((q[k] - qf[k]).abs() < 1e-3, "{what}: final q{k} {} vs {}", q[k], qf[k]);
+                assert!(
+                    (q[k] - qf[k]).abs() < 1e-3,
+                    "{what}: final q{k} {} vs {}",
+                    q[k],
+                    qf[k]
+                );
             }
-            assert_eq!(kernel_flag(st), f64_limit_flag(&chain, &res), "{what}: the limit flag");
+            assert_eq!(
+                kernel_flag(st),
+                f64_limit_flag(&chain, &res),
+                "{what}: the limit flag"
+            );
         }
     }
 }
 
-/// A Panda whose joint 4 (index 3) may move only ±0.01 rad about its start leaves its limit under a push and is
-/// flagged at the same step and joint as by the definition on the f64 path, and runs on; with its URDF limits
-/// the same rollout stays inside and is not flagged.
+/// A pushed Panda whose most-moving joint j (on the f64 run with the URDF limits) may move only half its excursion
+/// about its start provably leaves that limit: the kernel flags it at the step and joint the definition gives on
+/// the f64 run, and runs on; with the URDF limits the same rollout stays inside and is flagged by neither.
 fn the_joint_limit_flag_matches_the_definition() {
     let mut r = rng(5);
     let mut sim = panda_sim(0.5);
     disturb(&mut sim, &mut r, 0.05, 0.3, 0.0, 0.0);
-    sim.forces[0].0 = ChainPoint {
-        body: 4,
-        offset: [0.0, 0.0, 0.0],
+    let free = run(&sim, 1);
+    let n = sim.arm.n();
+    let excursion = |j: usize| {
+        free.rows
+            .iter()
+            .map(|row| (row.q[j] - sim.q0[j]).abs())
+            .fold(0.0, f64::max)
     };
-    sim.forces[0].1 = SVector::from([0.0, 30.0, 0.0]);
+    let j = (0..n)
+        .max_by(|a, b| excursion(*a).total_cmp(&excursion(*b)))
+        .unwrap();
+    let half = 0.5 * excursion(j);
+    assert!(half > 1e-4, "the push moves joint {j} by only {half} rad");
     let mut narrow = sim.clone();
-    let q3 = sim.q0[3];
-    narrow.arm.chain.joints[3].limits = Some(Limits {
-        lower: q3 - 0.01,
-        upper: q3 + 0.01,
+    narrow.arm.chain.joints[j].limits = Some(Limits {
+        lower: sim.q0[j] - half,
+        upper: sim.q0[j] + half,
         velocity: 1.0,
         effort: 1.0,
     });
@@ -357,20 +421,27 @@ fn the_joint_limit_flag_matches_the_definition() {
         let want = f64_limit_flag(&s.arm.chain, &res);
         let got = kernel_flag(&states[0]);
         match label {
-            "narrow" => assert!(want.is_some_and(|(_, j)| j == 3), "{label}: {want:?}"),
+            "narrow" => assert!(want.is_some_and(|(_, k)| k == j), "{label}: {want:?}"),
             _ => assert_eq!(want, None, "{label}"),
         }
-        assert_eq!(got, want, "{label}: kernel (step, joint) vs the definition on the f64 run");
-        assert_eq!(states[0].step as usize, s.steps, "{label}: a flagged rollout runs on");
+        eprintln!("{label}: joint {j}, ±{half:.2e} rad: kernel {got:?}, f64 {want:?}");
+        assert_eq!(
+            got, want,
+            "{label}: kernel (step, joint) vs the definition on the f64 run"
+        );
+        assert_eq!(
+            states[0].step as usize, s.steps,
+            "{label}: a flagged rollout runs on"
+        );
         assert_eq!(states[0].diverged, 0);
     }
 }
 
-/// A rollout whose step is far too long for its gains (dt = 40 ms with K_p = 1000) diverges on both paths with
+/// A rollout whose step is far too long for its gains (dt = 60 ms with K_p = 1000) diverges on both paths with
 /// the same reason, within two steps of each other.
 fn diverging_rollouts_report_the_f64_reason() {
     let mut cfg = SimConfig::panda_hold();
-    cfg.dt = 0.04;
+    cfg.dt = 0.06;
     cfg.duration = 4.0;
     cfg.controller.hess_step = HESS_STEP_F32 as f64;
     let mut sim = Sim::new_spatial(&cfg).unwrap();
@@ -379,9 +450,19 @@ fn diverging_rollouts_report_the_f64_reason() {
     let d = res.diverged.as_ref().expect("the f64 run diverges");
     let (states, _) = gpu_runs(std::slice::from_ref(&sim), 1);
     let st = &states[0];
+    let last = res.rows.last().unwrap();
+    eprintln!(
+        "f64: {:?} at {} (last logged speeds {:?}); kernel: code {} at {}",
+        d.cause, d.step, last.qd, st.diverged, st.div_step
+    );
     let got = chain_rollout::reason(st.diverged).expect("the kernel diverges");
     let kind = |d: &Divergence| std::mem::discriminant(d);
-    assert_eq!(kind(&got), kind(&d.cause), "kernel {got:?} vs f64 {:?}", d.cause);
+    assert_eq!(
+        kind(&got),
+        kind(&d.cause),
+        "kernel {got:?} vs f64 {:?}",
+        d.cause
+    );
     assert!(
         (st.div_step as i64 - d.step as i64).abs() <= 2,
         "kernel step {} vs f64 {}",
@@ -410,7 +491,10 @@ fn the_gradient_descent_lowers_s_on_the_panda() {
     let (start, end, twin_end) = (opt.s_at[1], opt.s_at[3], twin.s_at[3]);
     eprintln!("S: start {start:.5}, optimised end {end:.5}, unoptimised end {twin_end:.5}");
     assert!(end < 0.99 * start, "S {start} → {end}");
-    assert!(end < 0.99 * twin_end, "S {end} vs the unoptimised {twin_end}");
+    assert!(
+        end < 0.99 * twin_end,
+        "S {end} vs the unoptimised {twin_end}"
+    );
     let f = run(&sim, 100);
     let fe = f.sample("end").unwrap().s;
     assert!(fe < start as f64, "the f64 path descends too: {fe}");

@@ -568,9 +568,17 @@ fn chain_rollout_mirrors_match_naga_layout() {
         );
     }
     let specs = [
-        Spec::new(chain_rollout::FLAG_DYN | chain_rollout::FLAG_INERTIA, true, 1),
+        Spec::new(
+            chain_rollout::FLAG_DYN | chain_rollout::FLAG_INERTIA,
+            true,
+            1,
+        ),
         Spec::new(0, true, 2),
-        Spec::new(chain_rollout::FLAG_PHI_DOT_ZERO | chain_rollout::FLAG_COMP_FRICTION, true, 1),
+        Spec::new(
+            chain_rollout::FLAG_PHI_DOT_ZERO | chain_rollout::FLAG_COMP_FRICTION,
+            true,
+            1,
+        ),
         Spec::new(chain_rollout::FLAG_DYN, false, 1),
     ];
     for n in 3..=MAX_LINKS {

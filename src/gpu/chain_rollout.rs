@@ -8,8 +8,11 @@
 //! slot marker and the step of φ̇ are the planar kernel's ([`super::rollout`]).
 //!
 //! Divergence codes of [`GpuChainRolloutState::diverged`] (0: the rollout ran to the end):
-//! - [`DIV_NONFINITE`] (1): a new q̇ or a step's increment of q stopped being finite, or an increment exceeded
-//!   1 rad (m), which the fixed-point accumulator refuses (as planar); `div_step` is the step of the new state;
+//! - [`DIV_NONFINITE`] (1): a new q̇ or a step's increment of q stopped being finite; `div_step` is the step of
+//!   the new state. The reasons of one new state are ranked as on the f64 path (`crate::sim::run::check_state`):
+//!   not finite, too fast, then the fixed point's own ([`DIV_RANGE`]). Unlike the planar kernel an increment
+//!   above 1 rad (m) is no divergence of its own: it is taken from q + dq in f32 (inexact, where the run is
+//!   diverging anyway) so that such a run stops for the f64 path's reason;
 //! - [`DIV_SINGULAR`] (2): J Jᵀ (or J H⁻¹ Jᵀ for J̄) failed the f32 rule of the spatial kernels (a Cholesky pivot
 //!   below 1e-12 of its largest diagonal entry) at the start of `div_step`;
 //! - [`DIV_INERTIA`] (3): H was not positive definite at the start of `div_step` (the controller's evaluation; a
@@ -31,13 +34,13 @@ use indicatif::ProgressBar;
 use wgpu::util::DeviceExt;
 
 use super::chain::{chain_kernel_source, pack, urdf_limits};
-use super::rounds::{run_rounds, RoundBuffers, RoundGroup, RoundParams};
-use super::Gpu;
 pub use super::rollout::{
     Spec, DIV_INERTIA, DIV_NONFINITE, DIV_SINGULAR, DIV_SPEED, FLAG_COMP_FRICTION, FLAG_DYN,
     FLAG_INERTIA, FLAG_PHI_DOT_ZERO, HESS_STEP_F32, MAX_POINTS, NO_TRAJ_SLOT,
 };
 pub use super::rounds::STEPS_PER_DISPATCH;
+use super::rounds::{run_rounds, RoundBuffers, RoundGroup, RoundParams};
+use super::Gpu;
 use crate::model::chain::Chain;
 use crate::model::urdf::UrdfArm;
 use crate::sim::{Divergence, Sim, Trajectory};
@@ -364,7 +367,11 @@ impl<'g> ChainRolloutKernel<'g> {
             .max(wg)
     }
 
-    fn pipeline(&self, spec: Spec, entry: &'static str) -> anyhow::Result<Arc<wgpu::ComputePipeline>> {
+    fn pipeline(
+        &self,
+        spec: Spec,
+        entry: &'static str,
+    ) -> anyhow::Result<Arc<wgpu::ComputePipeline>> {
         let mut cache = self.pipelines.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(p) = cache.get(&(spec, entry)) {
             return Ok(p.clone());
@@ -465,7 +472,11 @@ impl<'g> ChainRolloutKernel<'g> {
             })
             .collect();
         let storage = wgpu::BufferUsages::STORAGE;
-        let params_buf = init("chain probe params", bytemuck::bytes_of(&p), wgpu::BufferUsages::UNIFORM);
+        let params_buf = init(
+            "chain probe params",
+            bytemuck::bytes_of(&p),
+            wgpu::BufferUsages::UNIFORM,
+        );
         let in_buf = init("chain probe inputs", bytemuck::cast_slice(inputs), storage);
         let state_buf = init("chain probe states", bytemuck::cast_slice(&states), storage);
         let size = (inputs.len() * PROBE_FLOATS as usize * 4) as u64;
