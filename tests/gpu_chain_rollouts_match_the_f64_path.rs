@@ -32,7 +32,7 @@ use forcesweep::gpu::chain_rollout::{
 use forcesweep::gpu::Gpu;
 use forcesweep::model::chain::{Chain, ChainPoint, Limits};
 use forcesweep::model::urdf::UrdfArm;
-use forcesweep::sim::{run, Divergence, Sim, SimConfig, SimResult, Trajectory};
+use forcesweep::sim::{run, Divergence, Sim, SimConfig, SimResult, Switch, Trajectory};
 use indicatif::ProgressBar;
 use nalgebra::{DVector, SVector};
 use rand::Rng;
@@ -88,6 +88,18 @@ fn disturb(sim: &mut Sim<3, UrdfArm>, r: &mut impl Rng, on: f64, off: f64, kg: f
     sim.forces = vec![(at, dir * 30.0, step(on), step(off))];
     sim.controller.points = vec![WeightedPoint { at, weight: 1.0 }];
     sim.gains = vec![(step(kg_t), kg)];
+    // the samples at the switches follow the new schedules
+    let switch = |t: f64, what: &str| Switch {
+        t,
+        step: step(t),
+        what: what.into(),
+    };
+    sim.switches = vec![
+        switch(on, "force 1 on"),
+        switch(off, "force 1 off"),
+        switch(kg_t, &format!("k_g = {kg}")),
+    ];
+    sim.switches.sort_by_key(|s| s.step);
 }
 
 /// The kernel's input of a simulation (its first force and gain step).
