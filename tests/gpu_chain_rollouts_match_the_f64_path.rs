@@ -166,9 +166,15 @@ fn gpu_runs(sims: &[Sim<3, UrdfArm>], every: usize) -> (Vec<GpuChainRolloutState
     (states, traj.chunks(per).map(|c| c.to_vec()).collect())
 }
 
+thread_local! {
+    /// The worst |GPU − f64| / tolerance of `close` on this thread.
+    static WORST: std::cell::Cell<f64> = const { std::cell::Cell::new(0.0) };
+}
+
 /// |a − b| against the validation's tolerance of the f64 value b; fails with `what`.
 fn close(what: &str, gpu: f64, f64v: f64) {
     let tol = ROLLOUT_REL * f64v.abs() + ROLLOUT_ABS;
+    WORST.with(|w| w.set(w.get().max((gpu - f64v).abs() / tol)));
     assert!(
         (gpu - f64v).abs() <= tol,
         "{what}: GPU {gpu:.6e} vs f64 {f64v:.6e} (tolerance {tol:.1e})"
@@ -397,6 +403,10 @@ fn disturbed_hold_rollouts_match_the_f64_path() {
             );
         }
     }
+    eprintln!(
+        "hold rollouts: worst |GPU − f64| / tolerance {:.3}",
+        WORST.with(|w| w.get())
+    );
 }
 
 /// A pushed Panda whose most-moving joint j (on the f64 run with the URDF limits) may move only half its excursion
