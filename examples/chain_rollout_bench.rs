@@ -22,6 +22,7 @@ fn main() -> anyhow::Result<()> {
     let gpu = forcesweep::gpu::Gpu::require(&Default::default())?;
     let mut cfg = SimConfig::panda_hold();
     cfg.duration = duration;
+    cfg.forces.clear(); // the pushes are per rollout
     let sim = Sim::new_spatial(&cfg)?;
     let n = sim.arm.n();
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(1);
