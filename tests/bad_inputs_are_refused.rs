@@ -148,7 +148,7 @@ fn cases() -> Vec<Case> {
         // validations that compare nothing
         case(
             "validate nothing",
-            "validate --arms 0 --rollouts 0 --spatial-configs 0",
+            "validate --arms 0 --rollouts 0 --spatial-configs 0 --spatial-rollouts 0",
             &["--arms 0", "nothing would be compared"],
         ),
         case(

@@ -523,9 +523,25 @@ fn the_gradient_descent_lowers_s_on_the_panda() {
     close("optimised final S", end as f64, fe);
 }
 
+/// `forcesweep validate`'s spatial rollout check (studies of the Panda and of a random chain written as URDF,
+/// through the Monte Carlo machinery: its draws, batches and rows) passes: the statistics within the tolerance
+/// on at least half the rollouts, no diverged or joint-limit flag that differs.
+fn the_spatial_rollout_validation_passes() {
+    let rep = forcesweep::validate::rollouts::spatial_rollouts(gpu(), 3, 6, 1).unwrap();
+    let text = forcesweep::validate::report::rollouts_text(&rep);
+    assert!(rep.pass, "{text}");
+    assert_eq!(rep.rollouts, 2 * 6 * 3 * 2, "{text}");
+    assert!(
+        rep.compared * 2 >= rep.rollouts
+            && rep.limit_mismatches == 0
+            && rep.diverged_mismatches == 0
+    );
+}
+
 common::test_main!(
     cpu: [],
     gpu: [
+        the_spatial_rollout_validation_passes,
         first_step_stages_match_the_f64_controller,
         disturbed_hold_rollouts_match_the_f64_path,
         the_joint_limit_flag_matches_the_definition,

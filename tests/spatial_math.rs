@@ -398,3 +398,53 @@ fn analytic_gradient_of_s_matches_central_differences() {
     }
     assert!(checked > 80, "{checked} cases");
 }
+
+/// A random chain written as URDF (`model::random::urdf`) reads back as the same chain: kinds, origins, axes,
+/// damping, bodies and the tip, to rounding (the joint rotations pass through roll-pitch-yaw).
+#[test]
+fn random_chains_round_trip_through_urdf() {
+    use forcesweep::model::urdf::UrdfArm;
+    use rand::SeedableRng;
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    for n in 3..=8 {
+        let c = forcesweep::model::random::chain(&mut r, n);
+        let back = UrdfArm::from_str(&forcesweep::model::random::urdf(&c), "random", Some("tip"))
+            .expect("the written URDF reads")
+            .chain;
+        assert_eq!(back.n(), n);
+        let close = |a: f64, b: f64, what: &str| {
+            assert!((a - b).abs() < 1e-12, "n = {n} {what}: {a} vs {b}")
+        };
+        for (a, b) in c.joints.iter().zip(&back.joints) {
+            assert_eq!(a.kind, b.kind);
+            close(a.damping, b.damping, "damping");
+            for i in 0..3 {
+                close(a.axis[i], b.axis[i], "axis");
+                close(a.origin.translation[i], b.origin.translation[i], "origin");
+                for j in 0..3 {
+                    close(
+                        a.origin.matrix3.col(j)[i],
+                        b.origin.matrix3.col(j)[i],
+                        "rotation",
+                    );
+                }
+            }
+        }
+        for (a, b) in c.bodies.iter().zip(&back.bodies) {
+            close(a.mass, b.mass, "mass");
+            for i in 0..3 {
+                close(a.com[i], b.com[i], "com");
+                for j in 0..3 {
+                    close(a.inertia.col(j)[i], b.inertia.col(j)[i], "inertia");
+                }
+            }
+        }
+        for i in 0..3 {
+            close(
+                c.tip_placement.translation[i],
+                back.tip_placement.translation[i],
+                "tip",
+            );
+        }
+    }
+}

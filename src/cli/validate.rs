@@ -19,7 +19,11 @@ pub struct Validate {
     /// Disturbances of the rollout check (each run per inverse, without and with optimisation); 0 skips it.
     #[arg(long, default_value_t = 24)]
     pub rollouts: usize,
-    /// Random spatial chains of the spatial check (besides the Panda's position and pose tasks).
+    /// Disturbances of the spatial rollout check per arm (the Panda, then each of --spatial-chains random
+    /// chains; each run per strategy, without and with optimisation); 0 skips it.
+    #[arg(long, default_value_t = 16)]
+    pub spatial_rollouts: usize,
+    /// Random spatial chains of the spatial checks (besides the Panda's position and pose tasks).
     #[arg(long, default_value_t = 4)]
     pub spatial_chains: usize,
     /// Configurations per chain of the spatial check (about; a grid over every joint's range); 0 skips it.
@@ -38,7 +42,7 @@ impl Validate {
             self.seed,
             self.arms,
             self.cells,
-            (self.rollouts, self.spatial_configs),
+            (self.rollouts, self.spatial_configs, self.spatial_rollouts),
         )?;
         let gpu = Gpu::require(&self.gpu_opts)?;
         let rep = (self.arms > 0)
@@ -57,26 +61,19 @@ impl Validate {
                 )
             })
             .transpose()?;
-        if self.json {
-            println!(
-                "{}",
-                serde_json::to_string_pretty(
-                    &serde_json::json!({"sweep": rep, "rollouts": roll, "spatial": spatial})
-                )?
-            );
-        } else {
-            match &rep {
-                Some(rep) => print!("{}", crate::validate::report::sweep_text(rep)),
-                None => println!("sweep: not checked (--arms 0)"),
-            }
-            match &roll {
-                Some(r) => print!("{}", crate::validate::report::rollouts_text(r)),
-                None => println!("rollouts: not checked (--rollouts 0)"),
-            }
-            match &spatial {
-                Some(s) => print!("{}", crate::validate::report::spatial_text(s)),
-                None => println!("spatial: not checked (--spatial-configs 0)"),
-            }
+        let spatial_roll = (self.spatial_rollouts > 0)
+            .then(|| {
+                crate::validate::rollouts::spatial_rollouts(
+                    &gpu,
+                    self.seed,
+                    self.spatial_rollouts,
+                    self.spatial_chains,
+                )
+            })
+            .transpose()?;
+        print_reports(self.json, (&rep, &roll), (&spatial, &spatial_roll))?;
+        if spatial_roll.as_ref().is_some_and(|r| !r.pass) {
+            anyhow::bail!("the spatial rollout validation failed (see the table above)");
         }
         if spatial.as_ref().is_some_and(|s| !s.pass) {
             anyhow::bail!("the spatial validation failed (see the table above)");
@@ -97,4 +94,50 @@ impl Validate {
         }
         Ok(())
     }
+}
+
+type SpatialReports<'a> = (
+    &'a Option<crate::validate::spatial::SpatialReport>,
+    &'a Option<crate::validate::RolloutReport>,
+);
+
+/// The reports as JSON or as text (a line for each check that did not run).
+fn print_reports(
+    json: bool,
+    (rep, roll): (
+        &Option<crate::validate::Report>,
+        &Option<crate::validate::RolloutReport>,
+    ),
+    (spatial, spatial_roll): SpatialReports,
+) -> anyhow::Result<()> {
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &serde_json::json!({"sweep": rep, "rollouts": roll, "spatial": spatial,
+                    "spatial_rollouts": spatial_roll})
+            )?
+        );
+    } else {
+        match &rep {
+            Some(rep) => print!("{}", crate::validate::report::sweep_text(rep)),
+            None => println!("sweep: not checked (--arms 0)"),
+        }
+        match &roll {
+            Some(r) => print!("{}", crate::validate::report::rollouts_text(r)),
+            None => println!("rollouts: not checked (--rollouts 0)"),
+        }
+        match &spatial {
+            Some(s) => print!("{}", crate::validate::report::spatial_text(s)),
+            None => println!("spatial: not checked (--spatial-configs 0)"),
+        }
+        match &spatial_roll {
+            Some(r) => print!(
+                "{}",
+                crate::validate::report::rollouts_text(r).replace("rollouts:", "spatial rollouts:")
+            ),
+            None => println!("spatial rollouts: not checked (--spatial-rollouts 0)"),
+        }
+    }
+    Ok(())
 }

@@ -21,8 +21,7 @@
 //! - [`DIV_RANGE`] (5): a joint that does not wrap (prismatic, or revolute with limits) would pass ±7.5 rad (m),
 //!   beyond which its fixed-point coordinate (2²⁸ per unit in an i32) cannot be held; the state is not updated
 //!   and the rollout stops. Revolute joints without limits wrap by a turn beyond ±4 rad instead (as planar),
-//!   which changes q by 2π and nothing else. [`reason`] maps it to [`Divergence::NotFinite`]: the kernel's state
-//!   cannot represent it. A joint with limits inside ±7.5 is flagged ([`GpuChainRolloutState::limit_joint`])
+//!   which changes q by 2π and nothing else. [`reason`] maps it to [`Divergence::FixedPointRange`]. A joint with limits inside ±7.5 is flagged ([`GpuChainRolloutState::limit_joint`])
 //!   before it gets there.
 
 use std::collections::HashMap;
@@ -167,7 +166,7 @@ pub fn q_of(st: &GpuChainRolloutState, n: usize) -> Vec<f64> {
 /// Why a GPU rollout stopped early, as the kernel codes it (`None` for 0: it did not).
 pub fn reason(code: u32) -> Option<Divergence> {
     match code {
-        DIV_RANGE => Some(Divergence::NotFinite),
+        DIV_RANGE => Some(Divergence::FixedPointRange),
         c => super::rollout::reason(c),
     }
 }

@@ -85,3 +85,54 @@ pub fn chain(r: &mut impl Rng, n: usize) -> Chain {
         gravity: DVec3::new(0.0, 0.0, -9.81),
     }
 }
+
+/// A chain as URDF text (a root link `base`, the chain's links and joints, and its tip as a link `tip` fixed to
+/// the last body), so that random chains run wherever a URDF file is taken: studies, peers. Supports the chains
+/// [`chain`] draws: every body's link in its own frame (identity placements), revolute joints without limits
+/// (written `continuous`), prismatic joints (written with limits ±5 m, which no run of theirs reaches).
+/// Numbers are written shortest-round-trip; the joint rotations as URDF roll-pitch-yaw (R = R_z R_y R_x).
+pub fn urdf(chain: &Chain) -> String {
+    use std::fmt::Write;
+    let v3 = |v: DVec3| format!("{} {} {}", v.x, v.y, v.z);
+    let mut s = format!(
+        "<?xml version=\"1.0\"?>\n<robot name=\"{}\">\n  <link name=\"base\"/>\n",
+        chain.name
+    );
+    for (k, (j, b)) in chain.joints.iter().zip(&chain.bodies).enumerate() {
+        let i = b.inertia;
+        let _ = write!(
+            s,
+            "  <link name=\"{}\">\n    <inertial>\n      <origin xyz=\"{}\" rpy=\"0 0 0\"/>\n      <mass value=\"{}\"/>\n      \
+             <inertia ixx=\"{}\" ixy=\"{}\" ixz=\"{}\" iyy=\"{}\" iyz=\"{}\" izz=\"{}\"/>\n    </inertial>\n  </link>\n",
+            chain.links[k].name, v3(b.com), b.mass, i.x_axis.x, i.y_axis.x, i.z_axis.x, i.y_axis.y, i.z_axis.y, i.z_axis.z
+        );
+        let parent = if k == 0 {
+            "base".to_string()
+        } else {
+            chain.links[k - 1].name.clone()
+        };
+        let (kind, limit) = match j.kind {
+            JointKind::Revolute => ("continuous", String::new()),
+            JointKind::Prismatic => (
+                "prismatic",
+                "\n    <limit lower=\"-5\" upper=\"5\" effort=\"1000\" velocity=\"100\"/>"
+                    .to_string(),
+            ),
+        };
+        let (rz, ry, rx) = DQuat::from_mat3(&j.origin.matrix3).to_euler(glam::EulerRot::ZYX);
+        let _ = write!(
+            s,
+            "  <joint name=\"{}\" type=\"{kind}\">\n    <parent link=\"{parent}\"/>\n    <child link=\"{}\"/>\n    \
+             <origin xyz=\"{}\" rpy=\"{rx} {ry} {rz}\"/>\n    <axis xyz=\"{}\"/>{limit}\n    <dynamics damping=\"{}\"/>\n  </joint>\n",
+            j.name, chain.links[k].name, v3(j.origin.translation), v3(j.axis), j.damping
+        );
+    }
+    let _ = write!(
+        s,
+        "  <link name=\"tip\"/>\n  <joint name=\"tip_joint\" type=\"fixed\">\n    <parent link=\"{}\"/>\n    <child link=\"tip\"/>\n    \
+         <origin xyz=\"{}\" rpy=\"0 0 0\"/>\n  </joint>\n</robot>\n",
+        chain.links[chain.n() - 1].name,
+        v3(chain.tip_placement.translation)
+    );
+    s
+}

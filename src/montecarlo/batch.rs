@@ -4,8 +4,6 @@
 //! workgroup mixes two) or on the f64 path ([`crate::sim`], rayon across rollouts), into rows of the table
 //! and the saved trajectories. A diverging rollout is flagged (time and reason) and the rest of the batch goes on.
 
-use std::fmt::Display;
-
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 
@@ -14,16 +12,19 @@ use super::spatial;
 use super::study::{Disturbance, Study, StudyArm};
 use super::table::Row;
 use crate::cpu::control::{Metric, PhiDot};
+use crate::gpu::chain_rollout::ChainRolloutKernel;
 use crate::gpu::rollout::{
     params, reason, GpuRolloutIn, GpuRolloutState, Group, RolloutKernel, Spec, FLAG_COMP_FRICTION,
     FLAG_DYN, FLAG_INERTIA, FLAG_PHI_DOT_ZERO,
 };
-use crate::gpu::chain_rollout::ChainRolloutKernel;
 use crate::gpu::Gpu;
 use crate::sim::{run as sim_run, step_at, InverseName, Sim, SimResult};
 
-/// A saved trajectory: (file name, CSV text).
-pub type SavedTrajectory = (String, String);
+pub use super::outcome::SavedTrajectory;
+use super::outcome::{
+    outcome_row, slot_trajectory, trajectory_header, trajectory_line, trajectory_name,
+    KeyedTrajectory,
+};
 
 /// Who runs the rollouts: the compiled GPU kernel (built once per study), or the f64 path.
 pub enum Exec<'g> {
@@ -49,7 +50,9 @@ impl<'g> Exec<'g> {
     pub fn new(study: &Study, gpu: Option<&'g Gpu>) -> anyhow::Result<Exec<'g>> {
         Ok(match (gpu, &study.arm) {
             (Some(g), StudyArm::Planar { .. }) => Exec::Gpu(RolloutKernel::new(g, study.n())?),
-            (Some(g), StudyArm::Spatial(s)) => Exec::Chain(ChainRolloutKernel::new(g, &s.arm.chain)?),
+            (Some(g), StudyArm::Spatial(s)) => {
+                Exec::Chain(ChainRolloutKernel::new(g, &s.arm.chain)?)
+            }
             (None, _) => Exec::Cpu,
         })
     }
@@ -119,7 +122,9 @@ fn exec_batch(
 ) -> anyhow::Result<(Vec<Row>, Vec<KeyedTrajectory>)> {
     match (exec, &study.arm) {
         (Exec::Gpu(kernel), _) => gpu_batch(study, ds, kernel, bar, save),
-        (Exec::Chain(kernel), StudyArm::Spatial(s)) => chain_batch(study, s, ds, kernel, (bar, save)),
+        (Exec::Chain(kernel), StudyArm::Spatial(s)) => {
+            chain_batch(study, s, ds, kernel, (bar, save))
+        }
         (Exec::Chain(_), StudyArm::Planar { .. }) => {
             anyhow::bail!("the spatial rollout kernel runs URDF arms' studies")
         }
@@ -127,37 +132,8 @@ fn exec_batch(
     }
 }
 
-/// The file name of a saved trajectory.
-pub(super) fn trajectory_name(k: usize, strategy: &str, optimised: bool) -> String {
-    let side = if optimised { "with" } else { "without" };
-    format!("d{k:06}_{strategy}_{side}.csv")
-}
-
-/// The header of a saved trajectory: t, ‖e‖, s, q1…qn.
-pub(super) fn trajectory_header(n: usize) -> String {
-    let mut h = String::from("t,e_norm,s");
-    for i in 1..=n {
-        h += &format!(",q{i}");
-    }
-    h + "\n"
-}
-
-/// One line of a saved trajectory (f32 samples of the GPU are written as f32).
-pub(super) fn trajectory_line<T: Display>(v: &[T]) -> String {
-    let mut line = v
-        .iter()
-        .map(|x| format!("{x}"))
-        .collect::<Vec<_>>()
-        .join(",");
-    line.push('\n');
-    line
-}
-
 /// A rollout of the GPU batch: its disturbance, (index, inverse, optimised) and its trajectory slot.
 type GpuJob<'d> = (&'d Disturbance, usize, usize, bool, Option<usize>);
-
-/// A saved trajectory with its disturbance.
-pub(super) type KeyedTrajectory = (usize, SavedTrajectory);
 
 /// Every rollout of `ds` in one kernel run: one group per strategy and side (the rollouts without optimisation,
 /// then those with it), each dispatched with its own specialised pipeline, all of them advancing together.
@@ -274,65 +250,6 @@ fn gpu_input(
     }
 }
 
-/// What a GPU kernel's final state says of a rollout (both kernels' states carry these).
-pub(super) struct Outcome {
-    pub diverged: u32,
-    pub div_step: u32,
-    pub max_e: f32,
-    pub max_step: u32,
-    pub sum_e2: f32,
-    pub e_at: [f32; 4],
-    pub s_at: [f32; 4],
-}
-
-impl From<&GpuRolloutState> for Outcome {
-    fn from(st: &GpuRolloutState) -> Outcome {
-        Outcome {
-            diverged: st.diverged,
-            div_step: st.div_step,
-            max_e: st.max_e,
-            max_step: st.max_step,
-            sum_e2: st.sum_e2,
-            e_at: st.e_at,
-            s_at: st.s_at,
-        }
-    }
-}
-
-/// The row of a GPU rollout from its outcome: `steps` and `dt` of its run, `at_steps` the steps of the force's
-/// onset, the k_g step and the force's end, `reason` the kernel's divergence codes as text.
-pub(super) fn outcome_row(
-    mut r: Row,
-    (steps, dt): (usize, f64),
-    st: &Outcome,
-    at_steps: [u32; 3],
-    reason: impl Fn(u32) -> String,
-) -> Row {
-    let evaluated = if st.diverged != 0 {
-        st.div_step as f64
-    } else {
-        steps as f64 + 1.0
-    };
-    r.max_e = st.max_e as f64;
-    r.t_max_e = st.max_step as f64 * dt;
-    r.rms_e = (st.sum_e2 as f64 / evaluated.max(1.0)).sqrt();
-    let reached = |step: u32| st.diverged == 0 || step < st.div_step;
-    let at_steps = [at_steps[0], at_steps[1], at_steps[2], steps as u32];
-    for j in 0..4 {
-        if at_steps[j] as usize <= steps && reached(at_steps[j]) && (j < 3 || st.diverged == 0) {
-            r.e_at[j] = st.e_at[j] as f64;
-            r.s_at[j] = st.s_at[j] as f64;
-        }
-    }
-    r.final_e = r.e_at[3];
-    if st.diverged != 0 {
-        r.diverged = true;
-        r.diverged_t = st.div_step as f64 * dt;
-        r.reason = reason(st.diverged);
-    }
-    r
-}
-
 /// The row of a GPU rollout from its final state.
 fn gpu_row(
     study: &Study,
@@ -348,27 +265,6 @@ fn gpu_row(
         [inp.on, inp.kg_on, inp.off],
         |c| reason(c).map(|d| d.to_string()).unwrap_or_default(),
     )
-}
-
-/// The CSV text of the trajectory in `slot` of a kernel's trajectory buffer (up to where it diverged: its
-/// divergence code and step in `diverged`; `steps` of the run, one sample of 3 + n floats every `every`).
-pub(super) fn slot_trajectory(
-    traj: &[f32],
-    (slot, traj_len): (usize, usize),
-    diverged: (u32, u32),
-    (steps, every, n): (usize, usize, usize),
-) -> String {
-    let w = 3 + n;
-    let mut text = trajectory_header(n);
-    let last = if diverged.0 != 0 {
-        diverged.1 as usize
-    } else {
-        steps
-    };
-    for k in 0..=(last / every).min(traj_len - 1) {
-        text += &trajectory_line(&traj[(slot * traj_len + k) * w..][..w]);
-    }
-    text
 }
 
 fn cpu_batch(

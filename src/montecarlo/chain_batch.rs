@@ -5,13 +5,13 @@
 
 use indicatif::ProgressBar;
 
-use super::batch::{outcome_row, slot_trajectory, trajectory_name, KeyedTrajectory, Outcome};
 use super::disturbance::{Disturbance, ForcePoint, SpatialArm};
+use super::outcome::{outcome_row, slot_trajectory, trajectory_name, KeyedTrajectory, Outcome};
 use super::study::Study;
 use super::table::Row;
 use crate::gpu::chain_rollout::{
-    flags, params, reason, ChainGroup, ChainRolloutKernel, GpuChainRolloutIn,
-    GpuChainRolloutState, Spec, NO_LIMIT, NO_TRAJ_SLOT,
+    flags, params, reason, ChainGroup, ChainRolloutKernel, GpuChainRolloutIn, GpuChainRolloutState,
+    Spec, NO_LIMIT, NO_TRAJ_SLOT,
 };
 use crate::sim::step_at;
 
@@ -42,7 +42,8 @@ pub fn chain_batch(
 ) -> anyhow::Result<(Vec<Row>, Vec<KeyedTrajectory>)> {
     let every = study.cfg.trajectory_every;
     let traj_len = study.steps() / every + 1;
-    let (mut inputs, mut jobs, mut groups, mut slots) = (Vec::new(), Vec::<Job>::new(), Vec::new(), 0);
+    let (mut inputs, mut jobs, mut groups, mut slots) =
+        (Vec::new(), Vec::<Job>::new(), Vec::new(), 0);
     for (ii, tmpl) in s.templates.iter().enumerate() {
         let p = params(tmpl, 0, every, traj_len)?;
         let f = flags(&tmpl.controller);

@@ -14,7 +14,7 @@
 //!
 //! Modules, one concern each: [`config`] (the study file and its distributions), [`study`] (the resolved study
 //! and its disturbances), [`disturbance`] (what a study draws and holds per arm family), [`table`] (the rows and their one column table), [`batch`] (running a batch on the
-//! GPU or the f64 path), [`chain_batch`] (a URDF arm's batch on the GPU), [`summary`](mod@summary) (quantiles, pairs, the ratio's histogram and map, `summary.json`),
+//! GPU or the f64 path), [`chain_batch`] (a URDF arm's batch on the GPU), [`outcome`] (a GPU rollout's row, saved trajectories' text), [`summary`](mod@summary) (quantiles, pairs, the ratio's histogram and map, `summary.json`),
 //! [`strategy`] (the strategies compared), [`spatial`] (studies of URDF arms: their draws and simulations), [`output`] (the output directory and the figures), [`resume`]
 //! (resumable runs), [`run`] (`run.json`), [`report`] (a run from the command line and its report) and [`shard`]
 //! (shards and merging them).
@@ -23,6 +23,7 @@ pub mod batch;
 pub mod chain_batch;
 pub mod config;
 pub mod disturbance;
+pub mod outcome;
 pub mod output;
 pub mod report;
 pub mod resume;

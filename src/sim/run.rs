@@ -47,6 +47,9 @@ pub enum Divergence {
     InertiaNotPd(Option<AlgoError>),
     /// A joint speed passed [`MAX_SPEED`] (GPU code 4); the f64 path gives the speed.
     Speed(Option<f64>),
+    /// A joint that does not wrap left the range the GPU's fixed-point joint coordinates hold (±7.5 rad or m;
+    /// the spatial kernel's code 5). The f64 path has no such limit.
+    FixedPointRange,
     /// Any other failure of the controller or the plant on the f64 path.
     Other(AlgoError),
 }
@@ -78,6 +81,10 @@ impl std::fmt::Display for Divergence {
                 "a joint speed reached {v:.3e} rad/s (limit {MAX_SPEED:e})"
             ),
             Divergence::Speed(None) => write!(f, "a joint speed exceeded the limit"),
+            Divergence::FixedPointRange => write!(
+                f,
+                "a joint left the ±7.5 (rad or m) its GPU fixed-point coordinate holds"
+            ),
         }
     }
 }

@@ -40,7 +40,7 @@ pub fn check_sizes(
     seed: u64,
     arms: usize,
     cells: usize,
-    (rollouts, spatial_configs): (usize, usize),
+    (rollouts, spatial_configs, spatial_rollouts): (usize, usize, usize),
 ) -> Result<(), InputError> {
     if cells == 0 {
         return Err(InputError::new(
@@ -50,11 +50,11 @@ pub fn check_sizes(
         ));
     }
     check_spatial(spatial_configs)?;
-    if arms == 0 && rollouts == 0 && spatial_configs == 0 {
+    if arms == 0 && rollouts == 0 && spatial_configs == 0 && spatial_rollouts == 0 {
         return Err(InputError::new(
             "arms",
-            "0 --rollouts 0 --spatial-configs 0",
-            "no arm, no rollout and no spatial configuration: nothing would be compared",
+            "0 --rollouts 0 --spatial-configs 0 --spatial-rollouts 0",
+            "no arm, no rollout and no spatial configuration or rollout: nothing would be compared",
         ));
     }
     // the arms' sizes cycle through n = 3…8 after the paper's case: the largest is among the first seven

@@ -64,8 +64,16 @@ pub fn rollouts_text(r: &RolloutReport) -> String {
         "\nrollouts: {} GPU rollouts vs the f64 path; {} compared, {} excluded as sensitive (their f64 \
          statistics move by more than the tolerance when only the finite-difference step of the \
          derivative of ∇s along q̇ changes), \
-         {} diverged-flag mismatches",
-        r.rollouts, r.compared, r.excluded_sensitive, r.diverged_mismatches
+         {} diverged-flag mismatches{}",
+        r.rollouts,
+        r.compared,
+        r.excluded_sensitive,
+        r.diverged_mismatches,
+        if r.limit_mismatches > 0 {
+            format!(", {} joint-limit-flag mismatches", r.limit_mismatches)
+        } else {
+            String::new()
+        }
     );
     let _ = writeln!(
         out,

@@ -40,6 +40,9 @@ pub struct RolloutReport {
     /// null-space flow, where any rounding picks the branch.
     pub excluded_sensitive: usize,
     pub diverged_mismatches: usize,
+    /// Rollouts whose joint-limit flags (the joint and the step it was first outside) differ between the paths
+    /// (spatial studies; planar arms have no limits).
+    pub limit_mismatches: usize,
     pub quantities: Vec<RolloutQuantity>,
     pub pass: bool,
 }
@@ -81,22 +84,7 @@ fn rollout_study(seed: u64, count: usize) -> crate::montecarlo::StudyConfig {
 /// onset and end and a k_g step, each run without and with optimisation. Both paths form ∇S analytically; the
 /// f64 path also runs with the GPU's step of the derivative of ∇S along q̇, to find the sensitive rollouts.
 pub fn rollouts(gpu: &Gpu, seed: u64, count: usize) -> anyhow::Result<RolloutReport> {
-    use crate::cpu::control::Gradient;
-    use crate::montecarlo::{run_batch, Exec, Study};
-    let cfg = rollout_study(seed, count);
-    let mut alt_cfg = cfg.clone();
-    alt_cfg.controller.gradient = Gradient::from_step(crate::gpu::rollout::GRAD_STEP_F32 as f64);
-    alt_cfg.controller.hess_step = crate::gpu::rollout::HESS_STEP_F32 as f64;
-    let (study, alt) = (Study::new(cfg)?, Study::new(alt_cfg)?);
-    let ks: Vec<usize> = (0..count).collect();
-    // the three runs advance one bar over their rollout-steps (plain lines when stderr is not a terminal)
-    let per = (study.steps() as u64 + 1) * study.variants(0).len() as u64;
-    let bar =
-        crate::util::progress::bar(3 * per * count as u64, "validate rollouts", "steps", true);
-    let (g, _) = run_batch(&study, &ks, &Exec::new(&study, Some(gpu))?, &bar)?;
-    let (c, _) = run_batch(&study, &ks, &Exec::Cpu, &bar)?;
-    let (c2, _) = run_batch(&alt, &ks, &Exec::Cpu, &bar)?;
-    bar.finish_and_clear();
+    let [g, c, c2] = three_runs(gpu, &[rollout_study(seed, count)], "validate rollouts")?;
     Ok(compare_rollouts(&g, &c, &c2))
 }
 
@@ -112,6 +100,7 @@ fn compare_rollouts(
         compared: 0,
         excluded_sensitive: 0,
         diverged_mismatches: 0,
+        limit_mismatches: 0,
         quantities: ROLLOUT_QUANTITIES
             .iter()
             .map(|q| RolloutQuantity {
@@ -138,6 +127,10 @@ fn compare_rollouts(
             rep.diverged_mismatches += 1;
             continue;
         }
+        if (a.limit_joint, a.limit_t.to_bits()) != (b.limit_joint, b.limit_t.to_bits()) {
+            rep.limit_mismatches += 1;
+            continue;
+        }
         rep.compared += 1;
         for (k, q) in rep.quantities.iter_mut().enumerate() {
             let (x, y) = (va[k], vb[k]);
@@ -158,7 +151,105 @@ fn compare_rollouts(
         }
     }
     rep.pass = rep.diverged_mismatches == 0
+        && rep.limit_mismatches == 0
         && rep.compared * 2 >= rep.rollouts
         && rep.quantities.iter().all(|q| q.max_ratio <= 1.0);
     rep
+}
+
+/// The spatial study of [`spatial_rollouts`] on `arm` (`panda` or a URDF file, `tip`, the optimised point):
+/// `count` disturbances, J⁺ with K = I, J̄ with K = I and with K = H⁻¹, the force's onset and end and a k_g step.
+fn spatial_study(
+    (arm, tip, at): (&str, Option<&str>, &str),
+    seed: u64,
+    count: usize,
+) -> crate::montecarlo::StudyConfig {
+    use crate::montecarlo::{Dist, StudyConfig};
+    let mut cfg = StudyConfig::default_for(arm);
+    let planar = rollout_study(seed, count);
+    cfg.tip = tip.map(str::to_string);
+    cfg.rollouts = count;
+    cfg.seed = seed;
+    cfg.duration = 1.0;
+    cfg.kg_on = 0.3;
+    cfg.strategies = planar.strategies;
+    cfg.optimise = vec![at.to_string()];
+    cfg.force.onset = Dist::Uniform {
+        uniform: [0.05, 0.3],
+    };
+    cfg.force.duration = Some(Dist::Uniform {
+        uniform: [0.2, 0.5],
+    });
+    cfg
+}
+
+/// Spatial GPU rollouts against the f64 path with the planar check's statistics and tolerance rule
+/// ([`compare_rollouts`], the sensitive rollouts found the same way), and the joint-limit flags, which must
+/// agree: `count` disturbances of a Panda study and of a study on each of `chains` random chains (n = 4…7,
+/// written as URDF files, [`crate::model::random::urdf`]).
+pub fn spatial_rollouts(
+    gpu: &Gpu,
+    seed: u64,
+    count: usize,
+    chains: usize,
+) -> anyhow::Result<RolloutReport> {
+    use rand::SeedableRng;
+    let dir = tempfile::tempdir()?;
+    let mut arms = vec![(
+        "panda".to_string(),
+        None::<String>,
+        crate::montecarlo::config::PANDA_FOREARM.to_string(),
+    )];
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    for i in 0..chains {
+        let n = 4 + i % 4;
+        let path = dir.path().join(format!("chain{i}.urdf"));
+        std::fs::write(
+            &path,
+            crate::model::random::urdf(&crate::model::random::chain(&mut r, n)),
+        )?;
+        let at = format!("b{}:0.1,0.02,0", n - 1);
+        arms.push((path.to_string_lossy().into_owned(), Some("tip".into()), at));
+    }
+    let cfgs: Vec<_> = arms
+        .iter()
+        .map(|(a, t, at)| spatial_study((a, t.as_deref(), at), seed, count))
+        .collect();
+    let [g, c, c2] = three_runs(gpu, &cfgs, "validate spatial rollouts")?;
+    Ok(compare_rollouts(&g, &c, &c2))
+}
+
+/// Every study of `cfgs` on the GPU, on the f64 path and on the f64 path with the GPU's step of φ̇: the rows of
+/// each run, the studies one after another.
+fn three_runs(
+    gpu: &Gpu,
+    cfgs: &[crate::montecarlo::StudyConfig],
+    what: &str,
+) -> anyhow::Result<[Vec<crate::montecarlo::Row>; 3]> {
+    use crate::cpu::control::Gradient;
+    use crate::montecarlo::{run_batch, Exec, Study};
+    let studies = cfgs
+        .iter()
+        .map(|cfg| {
+            let mut alt = cfg.clone();
+            alt.controller.gradient =
+                Gradient::from_step(crate::gpu::rollout::GRAD_STEP_F32 as f64);
+            alt.controller.hess_step = crate::gpu::rollout::HESS_STEP_F32 as f64;
+            Ok((Study::new(cfg.clone())?, Study::new(alt)?))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let per: u64 = studies
+        .iter()
+        .map(|(s, _)| (s.steps() as u64 + 1) * s.variants(0).len() as u64 * s.cfg.rollouts as u64)
+        .sum();
+    let bar = crate::util::progress::bar(3 * per, what, "steps", true);
+    let mut out: [Vec<crate::montecarlo::Row>; 3] = Default::default();
+    for (study, alt) in &studies {
+        let ks: Vec<usize> = (0..study.cfg.rollouts).collect();
+        out[0].extend(run_batch(study, &ks, &Exec::new(study, Some(gpu))?, &bar)?.0);
+        out[1].extend(run_batch(study, &ks, &Exec::Cpu, &bar)?.0);
+        out[2].extend(run_batch(alt, &ks, &Exec::Cpu, &bar)?.0);
+    }
+    bar.finish_and_clear();
+    Ok(out)
 }
