@@ -33,24 +33,40 @@ pub struct CpuRolloutFigure {
     pub threads: usize,
 }
 
-/// Both figures (`gpu` is `null` without an adapter).
+/// Both figures (`gpu` is `null` without an adapter); for a URDF arm `gpu` is its default study's paired
+/// rollouts and `gpu_optimised` the same with every rollout optimising.
 #[derive(Debug, Clone, Serialize)]
 pub struct RolloutFigures {
     pub cpu: CpuRolloutFigure,
     pub gpu: Option<GpuRolloutFigure>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gpu_optimised: Option<GpuRolloutFigure>,
 }
 
-/// The benchmark's study: `count` rollouts of `seconds`, all optimised with the gradient metric `metric`.
-fn study(count: usize, seconds: f64, metric: Metric) -> anyhow::Result<Study> {
+/// What a benchmark runs: the arm, the gradient metric and whether its rollouts are paired.
+#[derive(Debug, Clone, Copy)]
+pub struct Workload<'a> {
+    pub arm: &'a str,
+    pub metric: Metric,
+    /// Paired (half the rollouts without optimisation, as a study runs them) or every rollout optimising.
+    pub paired: bool,
+}
+
+/// The benchmark's study: `count` rollouts of `seconds`, optimised with the gradient metric `metric`. A planar
+/// arm's: the paper-hold controller, pushes at the end of link 2, every rollout optimising. A URDF arm's: its
+/// default study (the Panda's: 30 N pushes at random points from 0.2 s, k_g = −200 from 0), paired or not.
+fn study(count: usize, seconds: f64, w: Workload) -> anyhow::Result<Study> {
     let mut cfg = StudyConfig {
         rollouts: count,
-        paired: false,
+        paired: w.paired,
         duration: seconds,
-        ..Default::default()
+        ..StudyConfig::default_for(w.arm)
     };
-    cfg.controller.metric = metric;
-    cfg.force.link = Some(Dist::Fixed(2.0));
-    cfg.force.position = Dist::Fixed(1.0);
+    cfg.controller.metric = w.metric;
+    if !cfg.is_spatial() {
+        cfg.force.link = Some(Dist::Fixed(2.0));
+        cfg.force.position = Dist::Fixed(1.0);
+    }
     Study::new(cfg)
 }
 
@@ -69,51 +85,73 @@ pub fn check(
     rollouts: usize,
     cpu_rollouts: usize,
     seconds: f64,
-    metric: Metric,
+    w: Workload,
 ) -> anyhow::Result<()> {
-    study(rollouts, seconds, metric)?;
-    study(cpu_rollouts, seconds, metric)?;
+    study(rollouts, seconds, w)?;
+    study(cpu_rollouts, seconds, w)?;
     Ok(())
 }
 
-/// `rollouts` GPU rollouts (skipped without `gpu`) and `cpu_rollouts` f64 ones, of `seconds` each.
+/// `rollouts` GPU rollouts (skipped without `gpu`) and `cpu_rollouts` f64 ones, of `seconds` each; for a URDF
+/// arm also every rollout optimising (`gpu_optimised`).
 pub fn run(
     gpu: Option<&Gpu>,
     rollouts: usize,
     cpu_rollouts: usize,
     seconds: f64,
-    metric: Metric,
+    w: Workload,
 ) -> anyhow::Result<RolloutFigures> {
-    let gpu_figure = match gpu {
-        Some(gpu) => {
-            let s = study(rollouts, seconds, metric)?;
-            // the kernel is compiled once; a short warm-up run is excluded from the figure
-            let exec = Exec::new(&s, Some(gpu))?;
-            let hidden = indicatif::ProgressBar::hidden();
-            run_batch(&s, &(0..32).collect::<Vec<_>>(), &exec, &hidden)?;
-            let (count, steps, dt) = time_study(&s, &exec)?;
-            Some(GpuRolloutFigure {
-                steps_per_s: steps / dt,
-                adapter: gpu.describe(),
-                rollouts: count,
-                steps_per_rollout: s.steps() + 1,
-                elapsed_s: dt,
-                note: "every rollout optimises s (k_g = −20 from t = 0): ∇s and φ̇ at every step",
-                metric: metric.name(),
-            })
-        }
-        None => None,
+    let spatial = crate::model::urdf::is_urdf_spec(w.arm);
+    let planar = Workload {
+        paired: false,
+        ..w
     };
-    let (count, steps, dt) = time_study(&study(cpu_rollouts, seconds, metric)?, &Exec::Cpu)?;
+    let first = if spatial { w } else { planar };
+    let main_figure = gpu
+        .map(|g| gpu_figure(g, rollouts, seconds, first))
+        .transpose()?;
+    let gpu_optimised = match gpu {
+        Some(g) if spatial => Some(gpu_figure(g, rollouts, seconds, planar)?),
+        _ => None,
+    };
+    let (count, steps, dt) = time_study(&study(cpu_rollouts, seconds, first)?, &Exec::Cpu)?;
     Ok(RolloutFigures {
         cpu: CpuRolloutFigure {
-            metric: metric.name(),
+            metric: w.metric.name(),
             steps_per_s: steps / dt,
             rollouts: count,
             threads: rayon::current_num_threads(),
             elapsed_s: dt,
         },
-        gpu: gpu_figure,
+        gpu: main_figure,
+        gpu_optimised,
+    })
+}
+
+/// The GPU figure of a workload: the kernel compiled once and a short warm-up run excluded.
+fn gpu_figure(
+    gpu: &Gpu,
+    rollouts: usize,
+    seconds: f64,
+    w: Workload,
+) -> anyhow::Result<GpuRolloutFigure> {
+    let s = study(rollouts, seconds, w)?;
+    let exec = Exec::new(&s, Some(gpu))?;
+    let hidden = indicatif::ProgressBar::hidden();
+    run_batch(&s, &(0..32).collect::<Vec<_>>(), &exec, &hidden)?;
+    let (count, steps, dt) = time_study(&s, &exec)?;
+    Ok(GpuRolloutFigure {
+        steps_per_s: steps / dt,
+        adapter: gpu.describe(),
+        rollouts: count,
+        steps_per_rollout: s.steps() + 1,
+        elapsed_s: dt,
+        note: match (s.is_spatial(), w.paired) {
+            (false, _) => "every rollout optimises s (k_g = −20 from t = 0): ∇s and φ̇ at every step",
+            (true, true) => "the arm's default study, paired: half the rollouts optimise s (∇s and φ̇ at every step), half do not",
+            (true, false) => "the arm's default study, every rollout optimising s: ∇s and φ̇ at every step",
+        },
+        metric: w.metric.name(),
     })
 }
 
@@ -126,6 +164,13 @@ impl RolloutFigures {
                 g.steps_per_s / 1e6,
                 g.rollouts,
                 g.adapter
+            );
+        }
+        if let Some(g) = &self.gpu_optimised {
+            s += &format!(
+                "gpu, every rollout optimising: {:.3} M rollout-steps/s ({} rollouts)\n",
+                g.steps_per_s / 1e6,
+                g.rollouts
             );
         }
         s + &format!(

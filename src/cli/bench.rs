@@ -37,6 +37,10 @@ pub struct BenchRollouts {
     /// Rollouts on the CPU path (rayon).
     #[arg(long, default_value_t = 32)]
     pub cpu_rollouts: usize,
+    /// The arm: `paper` (the paper-hold controller, every rollout optimising) or a URDF arm (`panda`, a file: its
+    /// default study, paired, and every rollout optimising).
+    #[arg(long, default_value = "paper", allow_hyphen_values = true)]
+    pub arm: String,
     /// The gradient metric K of φ = k_g K ∇S: `diagonal` (K = I) or `inertia` (K = H⁻¹).
     #[arg(long, default_value = "diagonal", value_parser = parse_metric)]
     pub metric: Metric,
@@ -202,15 +206,15 @@ impl Bench {
                     &[("rollouts", b.rollouts), ("cpu-rollouts", b.cpu_rollouts)],
                     Some(b.seconds),
                 )?;
-                crate::bench::rollouts::check(b.rollouts, b.cpu_rollouts, b.seconds, b.metric)?;
+                let w = crate::bench::rollouts::Workload {
+                    arm: &b.arm,
+                    metric: b.metric,
+                    paired: true,
+                };
+                crate::bench::rollouts::check(b.rollouts, b.cpu_rollouts, b.seconds, w)?;
                 let g = gpu(&b.gpu_opts)?;
-                let f = crate::bench::rollouts::run(
-                    g.as_ref(),
-                    b.rollouts,
-                    b.cpu_rollouts,
-                    b.seconds,
-                    b.metric,
-                )?;
+                let f =
+                    crate::bench::rollouts::run(g.as_ref(), b.rollouts, b.cpu_rollouts, b.seconds, w)?;
                 print(b.json, &f, f.text())
             }
         }
