@@ -102,10 +102,7 @@ pub fn run(
     w: Workload,
 ) -> anyhow::Result<RolloutFigures> {
     let spatial = crate::model::urdf::is_urdf_spec(w.arm);
-    let planar = Workload {
-        paired: false,
-        ..w
-    };
+    let planar = Workload { paired: false, ..w };
     let first = if spatial { w } else { planar };
     let main_figure = gpu
         .map(|g| gpu_figure(g, rollouts, seconds, first))

@@ -213,8 +213,13 @@ impl Bench {
                 };
                 crate::bench::rollouts::check(b.rollouts, b.cpu_rollouts, b.seconds, w)?;
                 let g = gpu(&b.gpu_opts)?;
-                let f =
-                    crate::bench::rollouts::run(g.as_ref(), b.rollouts, b.cpu_rollouts, b.seconds, w)?;
+                let f = crate::bench::rollouts::run(
+                    g.as_ref(),
+                    b.rollouts,
+                    b.cpu_rollouts,
+                    b.seconds,
+                    w,
+                )?;
                 print(b.json, &f, f.text())
             }
         }

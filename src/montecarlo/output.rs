@@ -72,6 +72,8 @@ pub fn figures(dir: &Path, study: &Study, rows: &[Row]) -> anyhow::Result<()> {
             lo: hist.lo,
             hi: hist.hi,
             counts: hist.clamped_counts(),
+            below: hist.below,
+            above: hist.above,
             total: values.len(),
             worse: values.iter().filter(|x| **x > 1.0).count(),
             median: upper_median(values),
@@ -113,6 +115,7 @@ fn map_figure(study: &Study, ratios: &[(f64, &Row)], inverse_label: String) -> R
                 inverse_label,
                 x_label: "direction of F_{0} (degrees from +x)".into(),
                 y_label: "A_{F}: distance from the base along the arm (m)".into(),
+                contour: true,
             }
         }
         None => {
@@ -129,6 +132,7 @@ fn map_figure(study: &Study, ratios: &[(f64, &Row)], inverse_label: String) -> R
                 inverse_label,
                 x_label: "elevation of F_{0} above the horizontal (degrees)".into(),
                 y_label: "link of A_{F} (1 = the base's)".into(),
+                contour: false,
             }
         }
     }

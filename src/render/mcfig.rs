@@ -15,6 +15,9 @@ pub struct RatioHistogramFigure {
     pub lo: f64,
     pub hi: f64,
     pub counts: Vec<u64>,
+    /// How many of the counts in the first and the last bin lie below and above the range.
+    pub below: u64,
+    pub above: u64,
     /// How many ratios there are, how many are > 1, and their median.
     pub total: usize,
     pub worse: usize,
@@ -38,6 +41,9 @@ pub struct RatioMapFigure {
     pub inverse_label: String,
     pub x_label: String,
     pub y_label: String,
+    /// Draw the ratio-1 contour (not over an axis of categories, such as links, where it would interpolate
+    /// between them).
+    pub contour: bool,
 }
 
 /// The histogram of the improvement ratio.
@@ -82,9 +88,24 @@ pub fn ratio_histogram(h: &RatioHistogramFigure) -> Canvas {
         "disturbances",
         false,
     );
+    let mut outside = String::new();
+    if h.below > 0 {
+        outside += &format!(
+            "; the first bar holds {} ratios below {}",
+            h.below,
+            fmt_num(10f64.powf(lo))
+        );
+    }
+    if h.above > 0 {
+        outside += &format!(
+            "; the last bar holds {} above {}",
+            h.above,
+            fmt_num(10f64.powf(hi))
+        );
+    }
     c.text(
         &format!(
-            "worse with optimisation: {} of {} ({:.1} %); median ratio {}",
+            "worse with optimisation: {} of {} ({:.1} %); median ratio {}{outside}",
             h.worse,
             h.total,
             100.0 * h.worse as f64 / h.total.max(1) as f64,
@@ -126,7 +147,7 @@ pub fn ratio_map(m: &RatioMapFigure) -> anyhow::Result<Canvas> {
         vmin: -lim,
         vmax: lim,
         scale: Scale::Linear,
-        levels: vec![0.0],
+        levels: if m.contour { vec![0.0] } else { vec![] },
     };
     let mut c = Canvas::new(760, 600);
     c.text(
@@ -170,7 +191,11 @@ pub fn ratio_map(m: &RatioMapFigure) -> anyhow::Result<Canvas> {
         "log_{10} ratio",
     )?;
     c.text(
-        "white contour: ratio 1; below 0 optimisation helped; grey hatch: no samples",
+        if m.contour {
+            "white contour: ratio 1; below 0 optimisation helped; grey hatch: no samples"
+        } else {
+            "a cell: the median over its link's pushes in a 15° band; below 0 optimisation helped; grey hatch: no samples"
+        },
         20.0,
         588.0,
         12.0,
