@@ -22,7 +22,7 @@ use crate::sim::{run as sim_run, step_at, InverseName, Sim, SimResult};
 
 pub use super::outcome::SavedTrajectory;
 use super::outcome::{
-    outcome_row, slot_trajectory, trajectory_header, trajectory_line, trajectory_name,
+    grouped, outcome_row, slot_trajectory, trajectory_header, trajectory_line, trajectory_name,
     KeyedTrajectory,
 };
 
@@ -132,9 +132,6 @@ fn exec_batch(
     }
 }
 
-/// A rollout of the GPU batch: its disturbance, (index, inverse, optimised) and its trajectory slot.
-type GpuJob<'d> = (&'d Disturbance, usize, usize, bool, Option<usize>);
-
 /// Every rollout of `ds` in one kernel run: one group per strategy and side (the rollouts without optimisation,
 /// then those with it), each dispatched with its own specialised pipeline, all of them advancing together.
 fn gpu_batch(
@@ -153,37 +150,23 @@ fn gpu_batch(
         .map(|t| t.steps / every + 1)
         .max()
         .unwrap_or(1);
-    let (mut inputs, mut jobs, mut groups, mut slots) = (Vec::new(), Vec::new(), Vec::new(), 0);
-    for (ii, tmpl) in templates.iter().enumerate() {
-        let p = params(tmpl, 0, every, traj_len)?;
-        let flags = gpu_flags(study, ii);
-        for side in [false, true] {
-            let start = inputs.len();
-            for d in ds {
-                for (index, inv, o) in study.variants(d.k) {
-                    if inv != ii || o != side {
-                        continue;
-                    }
-                    let save = save && study.cfg.save_trajectories.contains(&d.k);
-                    let slot = save.then_some(slots);
-                    inputs.push(gpu_input(study, d, tmpl.dt, o, flags, slot));
-                    jobs.push((d, index, inv, o, slot));
-                    slots += save as usize;
-                }
-            }
-            let range = start..inputs.len();
-            let spec = Spec::new(flags, side, tmpl.controller.points.len());
-            groups.push(Group {
-                spec,
+    let (inputs, jobs, groups, slots) = grouped(
+        study,
+        ds,
+        save,
+        |d, ii, o, slot| gpu_input(study, d, templates[ii].dt, o, gpu_flags(study, ii), slot),
+        |ii, side, range| {
+            let tmpl = &templates[ii];
+            Ok(Group {
+                spec: Spec::new(gpu_flags(study, ii), side, tmpl.controller.points.len()),
                 range,
-                params: p,
-            });
-        }
-    }
+                params: params(tmpl, 0, every, traj_len)?,
+            })
+        },
+    )?;
     let (states, traj) = kernel.run(&inputs, &groups, slots, bar)?;
     let mut rows = Vec::new();
     let mut saved = Vec::new();
-    let jobs: Vec<GpuJob> = jobs;
     for ((d, index, inv, o, slot), (st, inp)) in jobs.into_iter().zip(states.iter().zip(&inputs)) {
         let tmpl = &templates[inv];
         let r = gpu_row(study, tmpl, (d, index, inv, o), st, inp);

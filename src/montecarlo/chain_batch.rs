@@ -6,7 +6,7 @@
 use indicatif::ProgressBar;
 
 use super::disturbance::{Disturbance, ForcePoint, SpatialArm};
-use super::outcome::{outcome_row, slot_trajectory, trajectory_name, KeyedTrajectory, Outcome};
+use super::outcome::{grouped, outcome_row, slot_trajectory, trajectory_name, KeyedTrajectory};
 use super::study::Study;
 use super::table::Row;
 use crate::gpu::chain_rollout::{
@@ -14,23 +14,6 @@ use crate::gpu::chain_rollout::{
     Spec, NO_LIMIT, NO_TRAJ_SLOT,
 };
 use crate::sim::step_at;
-
-impl From<&GpuChainRolloutState> for Outcome {
-    fn from(st: &GpuChainRolloutState) -> Outcome {
-        Outcome {
-            diverged: st.diverged,
-            div_step: st.div_step,
-            max_e: st.max_e,
-            max_step: st.max_step,
-            sum_e2: st.sum_e2,
-            e_at: st.e_at,
-            s_at: st.s_at,
-        }
-    }
-}
-
-/// A rollout of the batch: its disturbance, (index, strategy, optimised) and its trajectory slot.
-type Job<'d> = (&'d Disturbance, usize, usize, bool, Option<usize>);
 
 /// Every rollout of `ds` in one kernel run (`save`: write the trajectories the study asks for).
 pub fn chain_batch(
@@ -42,32 +25,20 @@ pub fn chain_batch(
 ) -> anyhow::Result<(Vec<Row>, Vec<KeyedTrajectory>)> {
     let every = study.cfg.trajectory_every;
     let traj_len = study.steps() / every + 1;
-    let (mut inputs, mut jobs, mut groups, mut slots) =
-        (Vec::new(), Vec::<Job>::new(), Vec::new(), 0);
-    for (ii, tmpl) in s.templates.iter().enumerate() {
-        let p = params(tmpl, 0, every, traj_len)?;
-        let f = flags(&tmpl.controller);
-        for side in [false, true] {
-            let start = inputs.len();
-            for d in ds {
-                for (index, inv, o) in study.variants(d.k) {
-                    if inv != ii || o != side {
-                        continue;
-                    }
-                    let save = save && study.cfg.save_trajectories.contains(&d.k);
-                    let slot = save.then_some(slots);
-                    inputs.push(chain_input(study, d, o, slot));
-                    jobs.push((d, index, inv, o, slot));
-                    slots += save as usize;
-                }
-            }
-            groups.push(ChainGroup {
-                spec: Spec::new(f, side, tmpl.controller.points.len()),
-                range: start..inputs.len(),
-                params: p,
-            });
-        }
-    }
+    let (inputs, jobs, groups, slots) = grouped(
+        study,
+        ds,
+        save,
+        |d, _, o, slot| chain_input(study, d, o, slot),
+        |ii, side, range| {
+            let tmpl = &s.templates[ii];
+            Ok(ChainGroup {
+                spec: Spec::new(flags(&tmpl.controller), side, tmpl.controller.points.len()),
+                range,
+                params: params(tmpl, 0, every, traj_len)?,
+            })
+        },
+    )?;
     let (states, traj) = kernel.run(&inputs, &groups, slots, bar)?;
     let mut rows = Vec::with_capacity(jobs.len());
     let mut saved = Vec::new();

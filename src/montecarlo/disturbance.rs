@@ -9,7 +9,7 @@ use super::config::StudyConfig;
 use crate::cpu::kinematics::BodyPoint;
 use crate::model::urdf::UrdfArm;
 use crate::model::{ChainPoint, Model};
-use crate::sim::{GainStep, OptimisePoint, Sim};
+use crate::sim::{ForceSpec, GainStep, Initial, OptimisePoint, Sim, SimConfig, TrajectorySpec};
 
 /// Where a disturbance's force acts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,6 +101,42 @@ pub fn onset_and_off(f: &super::config::ForceDist, r: &mut ChaCha8Rng) -> (f64, 
     let onset = f.onset.sample(r).max(0.0);
     let off = f.duration.as_ref().map(|d| onset + d.sample(r).max(0.0));
     (onset, off)
+}
+
+/// The simulation config of one rollout of a study of either family: strategy `st` from q0 along `trajectory`,
+/// with the force `at` (a point as the family's configs write it) of disturbance `d`, optimised or not.
+pub fn rollout_config<const D: usize>(
+    cfg: &StudyConfig,
+    st: &super::strategy::Strategy,
+    (q0, trajectory): (&[f64], TrajectorySpec<D>),
+    force: Option<(String, &Disturbance)>,
+    optimised: bool,
+) -> SimConfig<D> {
+    SimConfig {
+        arm: cfg.arm.clone(),
+        tip: cfg.tip.clone(),
+        dt: cfg.dt,
+        duration: cfg.duration,
+        inverse: st.inverse,
+        weights: None,
+        controller: st.controller(&cfg.controller),
+        initial: Initial {
+            q: Some(q0.to_vec()),
+            ..Initial::default()
+        },
+        trajectory,
+        forces: force
+            .map(|(at, d)| ForceSpec {
+                at,
+                force: std::array::from_fn(|i| d.force[i]),
+                on: d.onset,
+                off: d.off,
+            })
+            .into_iter()
+            .collect(),
+        optimise: optimise_points(cfg),
+        gain: gain(cfg, optimised),
+    }
 }
 
 /// The points of S as a simulation takes them (weight 1 each).

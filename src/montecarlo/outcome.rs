@@ -3,7 +3,10 @@
 
 use std::fmt::Display;
 
+use super::disturbance::Disturbance;
+use super::study::Study;
 use super::table::Row;
+use crate::gpu::chain_rollout::GpuChainRolloutState;
 use crate::gpu::rollout::GpuRolloutState;
 
 /// A saved trajectory: (file name, CSV text).
@@ -20,18 +23,64 @@ pub struct Outcome {
     pub s_at: [f32; 4],
 }
 
-impl From<&GpuRolloutState> for Outcome {
-    fn from(st: &GpuRolloutState) -> Outcome {
-        Outcome {
-            diverged: st.diverged,
-            div_step: st.div_step,
-            max_e: st.max_e,
-            max_step: st.max_step,
-            sum_e2: st.sum_e2,
-            e_at: st.e_at,
-            s_at: st.s_at,
+/// The outcome of either kernel's state (their fields have the same names).
+macro_rules! outcome_of {
+    ($($state:ty),*) => {$(
+        impl From<&$state> for Outcome {
+            fn from(st: &$state) -> Outcome {
+                Outcome {
+                    diverged: st.diverged,
+                    div_step: st.div_step,
+                    max_e: st.max_e,
+                    max_step: st.max_step,
+                    sum_e2: st.sum_e2,
+                    e_at: st.e_at,
+                    s_at: st.s_at,
+                }
+            }
+        }
+    )*};
+}
+
+outcome_of!(GpuRolloutState, GpuChainRolloutState);
+
+/// A rollout of a GPU batch: its disturbance, (index, strategy, optimised) and its trajectory slot.
+pub type Job<'d> = (&'d Disturbance, usize, usize, bool, Option<usize>);
+
+/// A GPU batch's inputs, its jobs in input order, its groups and the trajectory slots it uses.
+pub type Grouped<'d, I, G> = (Vec<I>, Vec<Job<'d>>, Vec<G>, usize);
+
+/// The inputs of the rollouts of `ds` in the groups the kernels dispatch: per strategy, its rollouts without and
+/// then with optimisation, each side a run of consecutive inputs. `input(d, strategy, optimised, slot)` makes
+/// one input; `group(strategy, optimised, range)` the group of a strategy's side; a rollout whose disturbance
+/// saves its trajectory (and `save`) gets the next slot.
+pub fn grouped<'d, I, G>(
+    study: &Study,
+    ds: &'d [Disturbance],
+    save: bool,
+    mut input: impl FnMut(&Disturbance, usize, bool, Option<usize>) -> I,
+    mut group: impl FnMut(usize, bool, std::ops::Range<usize>) -> anyhow::Result<G>,
+) -> anyhow::Result<Grouped<'d, I, G>> {
+    let (mut inputs, mut jobs, mut groups, mut slots) = (Vec::new(), Vec::new(), Vec::new(), 0);
+    for ii in 0..study.strategies.len() {
+        for side in [false, true] {
+            let start = inputs.len();
+            for d in ds {
+                for (index, inv, o) in study.variants(d.k) {
+                    if inv != ii || o != side {
+                        continue;
+                    }
+                    let save = save && study.cfg.save_trajectories.contains(&d.k);
+                    let slot = save.then_some(slots);
+                    inputs.push(input(d, ii, o, slot));
+                    jobs.push((d, index, inv, o, slot));
+                    slots += save as usize;
+                }
+            }
+            groups.push(group(ii, side, start..inputs.len())?);
         }
     }
+    Ok((inputs, jobs, groups, slots))
 }
 
 /// The row of a GPU rollout from its outcome: `steps` and `dt` of its run, `at_steps` the steps of the force's

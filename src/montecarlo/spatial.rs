@@ -15,13 +15,13 @@ use rand_chacha::ChaCha8Rng;
 
 use super::config::{StudyConfig, StudyTrajectory};
 use super::disturbance::{
-    gain, onset_and_off, optimise_points, Disturbance, ForcePoint, Segment, SpatialArm,
+    onset_and_off, rollout_config, Disturbance, ForcePoint, Segment, SpatialArm,
 };
 use super::strategy::Strategy;
 use crate::cpu::arm::Arm;
 use crate::model::urdf::UrdfArm;
 use crate::model::ChainPoint;
-use crate::sim::{ForceSpec, Initial, Sim, SimConfig, TrajectorySpec};
+use crate::sim::{Sim, SimConfig, TrajectorySpec};
 use crate::util::InputError;
 
 /// Draws of the initial configuration before a study gives up (as a planar study's).
@@ -111,31 +111,7 @@ fn sim_config(
     let Some(StudyTrajectory::Spatial(trajectory)) = &cfg.trajectory else {
         unreachable!("a spatial study's trajectory is spatial (checked, or its default)");
     };
-    SimConfig {
-        arm: cfg.arm.clone(),
-        tip: cfg.tip.clone(),
-        dt: cfg.dt,
-        duration: cfg.duration,
-        inverse: st.inverse,
-        weights: None,
-        controller: st.controller(&cfg.controller),
-        initial: Initial {
-            q: Some(q0.to_vec()),
-            ..Initial::default()
-        },
-        trajectory: trajectory.clone(),
-        forces: force
-            .map(|(at, d)| ForceSpec {
-                at,
-                force: d.force,
-                on: d.onset,
-                off: d.off,
-            })
-            .into_iter()
-            .collect(),
-        optimise: optimise_points(cfg),
-        gain: gain(cfg, optimised),
-    }
+    rollout_config(cfg, st, (q0, trajectory.clone()), force, optimised)
 }
 
 /// The f64 simulation of one rollout (as `simulate` would run its config).

@@ -9,13 +9,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::config::{BranchChoice, QFree, StudyConfig, StudyTrajectory};
-use super::disturbance::{gain, onset_and_off, optimise_points};
+use super::disturbance::{onset_and_off, rollout_config};
 pub use super::disturbance::{Disturbance, ForcePoint, Segment, SpatialArm, StudyArm};
 use super::strategy::{resolve, Strategy};
 use crate::cpu::ik::{solve_last_two, Branch};
 use crate::cpu::kinematics::BodyPoint;
 use crate::model::Model;
-use crate::sim::{ForceSpec, Initial, Sim, SimConfig};
+use crate::sim::{Sim, SimConfig};
 
 /// A resolved study.
 #[derive(Clone)]
@@ -111,31 +111,8 @@ impl Study {
             Some(StudyTrajectory::Planar(t)) => t.clone(),
             _ => unreachable!("a planar study's trajectory is planar (checked)"),
         };
-        SimConfig {
-            arm: cfg.arm.clone(),
-            tip: None,
-            dt: cfg.dt,
-            duration: cfg.duration,
-            inverse: st.inverse,
-            weights: None,
-            controller: st.controller(&cfg.controller),
-            initial: Initial {
-                q: Some(q0.to_vec()),
-                ..Initial::default()
-            },
-            trajectory,
-            forces: d
-                .map(|d| ForceSpec {
-                    at: format!("{}:{}", d.at.link() + 1, d.at.dist()),
-                    force: [d.force[0], d.force[1]],
-                    on: d.onset,
-                    off: d.off,
-                })
-                .into_iter()
-                .collect(),
-            optimise: optimise_points(cfg),
-            gain: gain(cfg, optimised),
-        }
+        let force = d.map(|d| (format!("{}:{}", d.at.link() + 1, d.at.dist()), d));
+        rollout_config(cfg, st, (q0, trajectory), force, optimised)
     }
 
     /// q0 of a disturbance: free joints (and branch) drawn until the last two joints reach the trajectory's start.

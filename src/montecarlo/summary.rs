@@ -144,15 +144,7 @@ pub fn ratio_map(ratios: &[(f64, &Row)], model: &Model) -> Vec<f32> {
         let j = ((row.arc(model) / reach * nj as f64) as usize).min(nj - 1);
         bins[i * nj + j].push(r.log10());
     }
-    bins.into_iter()
-        .map(|b| {
-            if b.is_empty() {
-                f32::NAN
-            } else {
-                upper_median(b) as f32
-            }
-        })
-        .collect()
+    medians(bins)
 }
 
 /// Bins of a spatial study's map over the force's elevation (15° each, −90° to 90°); its other axis is the link.
@@ -168,6 +160,11 @@ pub fn spatial_ratio_map(ratios: &[(f64, &Row)], n: usize) -> Vec<f32> {
         let j = (row.link - 1).min(n - 1);
         bins[i * n + j].push(r.log10());
     }
+    medians(bins)
+}
+
+/// The upper median of every bin (NaN where a bin is empty).
+fn medians(bins: Vec<Vec<f64>>) -> Vec<f32> {
     bins.into_iter()
         .map(|b| {
             if b.is_empty() {

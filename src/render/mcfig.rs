@@ -46,6 +46,26 @@ pub struct RatioMapFigure {
     pub contour: bool,
 }
 
+/// What the outer bars of the histogram hold beyond its range ("" where nothing lies outside).
+fn outside_note(h: &RatioHistogramFigure) -> String {
+    let mut outside = String::new();
+    if h.below > 0 {
+        outside += &format!(
+            "; the first bar holds {} ratios below {}",
+            h.below,
+            fmt_num(10f64.powf(h.lo))
+        );
+    }
+    if h.above > 0 {
+        outside += &format!(
+            "; the last bar holds {} above {}",
+            h.above,
+            fmt_num(10f64.powf(h.hi))
+        );
+    }
+    outside
+}
+
 /// The histogram of the improvement ratio.
 pub fn ratio_histogram(h: &RatioHistogramFigure) -> Canvas {
     let (lo, hi, nb) = (h.lo, h.hi, h.counts.len());
@@ -88,21 +108,7 @@ pub fn ratio_histogram(h: &RatioHistogramFigure) -> Canvas {
         "disturbances",
         false,
     );
-    let mut outside = String::new();
-    if h.below > 0 {
-        outside += &format!(
-            "; the first bar holds {} ratios below {}",
-            h.below,
-            fmt_num(10f64.powf(lo))
-        );
-    }
-    if h.above > 0 {
-        outside += &format!(
-            "; the last bar holds {} above {}",
-            h.above,
-            fmt_num(10f64.powf(hi))
-        );
-    }
+    let outside = outside_note(h);
     c.text(
         &format!(
             "worse with optimisation: {} of {} ({:.1} %); median ratio {}{outside}",
