@@ -26,7 +26,11 @@
 // ψ̄_F and s of a force point).
 //
 // As in arm.wgsl, loops run over the full 0..N with masks instead of run-time bounds, and no private array is
-// indexed by a run-time value, so that the driver can unroll the loops and keep the arrays in registers.
+// indexed by a run-time value, so that the driver can unroll the loops and keep the arrays in registers. A loop
+// that runs backwards counts an i32 down (`for (var kk = i32(N) - 1; kk >= 0; kk--)`, index u32(kk)) rather
+// than indexing by N − 1 − kk: Mesa unrolls a loop whatever its size when an array of its trip count is indexed
+// by the loop's own counter, but not by a value derived from it, so a large backward loop (CRBA's, RNEA's) stayed
+// a loop and every array it touched went to scratch memory — 3.5× on the rollout kernel under lavapipe.
 
 // per-invocation scratch: each body's world rotation, origin, joint axis and kind (chain_frames); H's strict upper
 // triangle with its Cholesky factor L in the lower triangle and on the diagonal, H's diagonal apart, and 1/L_jj
@@ -181,8 +185,8 @@ fn chain_rnea(qd: array<f32, N>, with_gravity: bool) -> array<f32, N> {
     var tau: array<f32, N>;
     var force = vec3<f32>(0.0);
     var moment = vec3<f32>(0.0);
-    for (var kk = 0u; kk < N; kk++) {
-        let k = N - 1u - kk;
+    for (var kk = i32(N) - 1; kk >= 0; kk--) {
+        let k = u32(kk);
         let b = world_body(k);
         let c = b.c - fr_pos[k];
         let w = mo_w[k];
@@ -244,8 +248,8 @@ fn combined(a: Body, b: Body) -> Body {
 // not positive definite. Needs chain_frames.
 fn chain_inertia() -> bool {
     var comp = Body(0.0, vec3<f32>(0.0), mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0)));
-    for (var kk = 0u; kk < N; kk++) {
-        let j = N - 1u - kk;
+    for (var kk = i32(N) - 1; kk >= 0; kk--) {
+        let j = u32(kk);
         comp = combined(world_body(j), comp);
         let a = fr_axis[j];
         let pj = prismatic(j);
@@ -299,8 +303,8 @@ fn chain_forward(b: array<f32, N>) -> array<f32, N> {
 // H⁻¹ b from the Cholesky factor of chain_inertia: forward, then back substitution (nalgebra's Cholesky::solve).
 fn chain_solve(b: array<f32, N>) -> array<f32, N> {
     var x = chain_forward(b);
-    for (var kk = 0u; kk < N; kk++) {
-        let i = N - 1u - kk;
+    for (var kk = i32(N) - 1; kk >= 0; kk--) {
+        let i = u32(kk);
         var a = x[i];
         for (var k = 0u; k < N; k++) {
             a -= select(0.0, hm[k * N + i], k > i) * x[k];
@@ -424,8 +428,8 @@ fn small_solve3(c: SmallChol, b: array<f32, M * 3>) -> array<f32, M * 3> {
             }
             x[i * 3u + col] = s * c.inv_d[i];
         }
-        for (var ii = 0u; ii < M; ii++) {
-            let i = M - 1u - ii;
+        for (var ii = i32(M) - 1; ii >= 0; ii--) {
+            let i = u32(ii);
             var s = x[i * 3u + col];
             for (var k = 0u; k < M; k++) {
                 s -= select(0.0, c.l[k * M + i], k > i) * x[k * 3u + col];
@@ -446,8 +450,8 @@ fn small_solve(c: SmallChol, b: array<f32, M>) -> array<f32, M> {
         }
         x[i] = s * c.inv_d[i];
     }
-    for (var ii = 0u; ii < M; ii++) {
-        let i = M - 1u - ii;
+    for (var ii = i32(M) - 1; ii >= 0; ii--) {
+        let i = u32(ii);
         var s = x[i];
         for (var k = 0u; k < M; k++) {
             s -= select(0.0, c.l[k * M + i], k > i) * x[k];

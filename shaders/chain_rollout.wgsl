@@ -26,7 +26,8 @@
 //
 // Specialisation as in rollout.wgsl: SPEC_FLAGS holds the FLAG_* bits of every rollout of the dispatch,
 // OPTIMISED = 0 compiles the rollouts without optimisation with no gradient code, N_POINTS fixes the loops over
-// the optimised points. Loops run over the full 0..N with masks and index no private array by a run-time value.
+// the optimised points. Loops run over the full 0..N with masks and index no private array by a run-time value;
+// backward loops count an i32 down so that the index is the loop's counter (shaders/chain.wgsl's header says why).
 // Keep the structs in sync with src/gpu/chain_rollout.rs (tests/gpu_layout.rs checks them against naga).
 
 // fixed-point scale of the stored joint coordinates: 2²⁸ per radian (metre), as rollout.wgsl
@@ -154,8 +155,8 @@ fn reference3(t: f32) -> Ref3 {
 // Lᵀ x = y, the back substitution of chain_solve, with chain_inertia's factor.
 fn chain_back(y: array<f32, N>) -> array<f32, N> {
     var x = y;
-    for (var kk = 0u; kk < N; kk++) {
-        let i = N - 1u - kk;
+    for (var kk = i32(N) - 1; kk >= 0; kk--) {
+        let i = u32(kk);
         var a = x[i];
         for (var k = 0u; k < N; k++) {
             a -= select(0.0, hm[k * N + i], k > i) * x[k];
@@ -257,8 +258,8 @@ fn djac_times(c: Cols, w: array<f32, N>) -> DJac {
     var out: DJac;
     var after_lin = vec3<f32>(0.0);
     var after_ang = vec3<f32>(0.0);
-    for (var kk = 0u; kk < N; kk++) {
-        let k = N - 1u - kk;
+    for (var kk = i32(N) - 1; kk >= 0; kk--) {
+        let k = u32(kk);
         let rev = !prismatic(k);
         out.l[k] = select(vec3<f32>(0.0), cross(fr_axis[k], after_lin), rev);
         out.a[k] = select(vec3<f32>(0.0), cross(fr_axis[k], after_ang), rev);
@@ -556,8 +557,8 @@ fn finite(v: f32) -> bool {
 // The smallest joint outside its limits at q (word +7 of the packed chain), or NO_LIMIT.
 fn limit_hit(q: array<f32, N>) -> u32 {
     var hit = NO_LIMIT;
-    for (var kk = 0u; kk < N; kk++) {
-        let k = N - 1u - kk;
+    for (var kk = i32(N) - 1; kk >= 0; kk--) {
+        let k = u32(kk);
         let lim = joint_word(k, 7u);
         hit = select(hit, k, q[k] < lim.x || q[k] > lim.y);
     }
