@@ -196,24 +196,6 @@ fn tf_product(t: array<array<f32, N>, 3>, f: array<array<f32, N>, 3>) -> mat3x3<
     return a;
 }
 
-// The rotation J(p, q, θ) of cyclic Jacobi (Golub & Van Loan 8.4): the identity but J_pp = J_qq = c, J_pq = s,
-// J_qp = −s, so that Jᵀ A J zeroes A_pq for (c, s) = jacobi_rotation(A_pp, A_qq, A_pq).
-fn givens(p: u32, q: u32, cs: vec2<f32>) -> mat3x3<f32> {
-    var g = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
-    for (var col = 0u; col < 3u; col++) {
-        var column = vec3<f32>(0.0);
-        for (var row = 0u; row < 3u; row++) {
-            var e = select(0.0, 1.0, row == col);
-            e = select(e, cs.x, (row == p && col == p) || (row == q && col == q));
-            e = select(e, cs.y, row == p && col == q);
-            e = select(e, -cs.y, row == q && col == p);
-            column[row] = e;
-        }
-        g[col] = column;
-    }
-    return g;
-}
-
 // The top singular triple of a 3×3 matrix (crate::cpu::measures::top_singular_any on the f64 path): cyclic
 // Jacobi on AᵀA with the rotations accumulated, v the eigenvector of the largest eigenvalue, s = ‖A v‖, u = A v/s
 // (0 where s = 0).
@@ -223,25 +205,61 @@ struct Top {
     v: vec3<f32>,
 }
 
+// jacobi_step (the rotation J(p, q, θ) of Golub & Van Loan 8.4 applied to the five entries of the symmetric
+// matrix it changes, J_pp = J_qq = c, J_pq = s, J_qp = −s) with the accumulated rotations' columns p and q:
+// V ← V J changes only those, to c v_p − s v_q and s v_p + c v_q. The same rotations as the full products
+// Jᵀ M J and V J, with the zeroed entry set to 0 exactly and a sixth of the arithmetic.
+struct RotV {
+    pq: vec2<f32>,
+    r: vec2<f32>,
+    vp: vec3<f32>,
+    vq: vec3<f32>,
+}
+
+fn jacobi_step_v(app: f32, aqq: f32, apq: f32, arp: f32, arq: f32, vp: vec3<f32>, vq: vec3<f32>) -> RotV {
+    let cs = jacobi_rotation(app, aqq, apq);
+    let t = select(cs.y / cs.x, 0.0, cs.y == 0.0);
+    return RotV(
+        vec2<f32>(app - t * apq, aqq + t * apq),
+        vec2<f32>(cs.x * arp - cs.y * arq, cs.y * arp + cs.x * arq),
+        cs.x * vp - cs.y * vq,
+        cs.y * vp + cs.x * vq,
+    );
+}
+
 fn top_singular(a: mat3x3<f32>) -> Top {
-    var m = transpose(a) * a;
-    var vv = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+    let m = transpose(a) * a;
+    // the diagonal (a00, a11, a22) and the off-diagonal (a01, a02, a12), as eig_max3
+    var d = vec3<f32>(m[0][0], m[1][1], m[2][2]);
+    var o = vec3<f32>(m[1][0], m[2][0], m[2][1]);
+    var v0 = vec3<f32>(1.0, 0.0, 0.0);
+    var v1 = vec3<f32>(0.0, 1.0, 0.0);
+    var v2 = vec3<f32>(0.0, 0.0, 1.0);
     for (var sweep = 0u; sweep < JACOBI_SWEEPS; sweep++) {
-        var g = givens(0u, 1u, jacobi_rotation(m[0][0], m[1][1], m[1][0]));
-        m = transpose(g) * m * g;
-        vv = vv * g;
-        g = givens(0u, 2u, jacobi_rotation(m[0][0], m[2][2], m[2][0]));
-        m = transpose(g) * m * g;
-        vv = vv * g;
-        g = givens(1u, 2u, jacobi_rotation(m[1][1], m[2][2], m[2][1]));
-        m = transpose(g) * m * g;
-        vv = vv * g;
+        // (p, q) = (0, 1), r = 2
+        var st = jacobi_step_v(d.x, d.y, o.x, o.y, o.z, v0, v1);
+        d = vec3<f32>(st.pq.x, st.pq.y, d.z);
+        o = vec3<f32>(0.0, st.r.x, st.r.y);
+        v0 = st.vp;
+        v1 = st.vq;
+        // (p, q) = (0, 2), r = 1
+        st = jacobi_step_v(d.x, d.z, o.y, o.x, o.z, v0, v2);
+        d = vec3<f32>(st.pq.x, d.y, st.pq.y);
+        o = vec3<f32>(st.r.x, 0.0, st.r.y);
+        v0 = st.vp;
+        v2 = st.vq;
+        // (p, q) = (1, 2), r = 0
+        st = jacobi_step_v(d.y, d.z, o.z, o.x, o.y, v1, v2);
+        d = vec3<f32>(d.x, st.pq.x, st.pq.y);
+        o = vec3<f32>(st.r.x, st.r.y, 0.0);
+        v1 = st.vp;
+        v2 = st.vq;
     }
-    var v = vv[0];
-    var lam = m[0][0];
-    v = select(v, vv[1], m[1][1] > lam);
-    lam = max(lam, m[1][1]);
-    v = select(v, vv[2], m[2][2] > lam);
+    var v = v0;
+    var lam = d.x;
+    v = select(v, v1, d.y > lam);
+    lam = max(lam, d.y);
+    v = select(v, v2, d.z > lam);
     let av = a * v;
     let s = length(av);
     return Top(s, select(vec3<f32>(0.0), av / s, s > 0.0), v);
