@@ -99,7 +99,9 @@ struct ChainRolloutState {
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
-@group(0) @binding(1) var<storage, read> CHAIN: array<vec4<f32>>;
+// the packed chain (crate::gpu::chain::pack, CHAIN_HEADER + CHAIN_STRIDE·N words) as a uniform binding: under
+// lavapipe the unoptimised rollouts ran ~20% faster than with it in a storage binding (every stage reads it)
+@group(0) @binding(1) var<uniform> CHAIN: array<vec4<f32>, CHAIN_HEADER + CHAIN_STRIDE * N>;
 @group(0) @binding(2) var<storage, read> inputs: array<ChainRolloutIn>;
 @group(0) @binding(3) var<storage, read_write> states: array<ChainRolloutState>;
 @group(0) @binding(4) var<storage, read_write> traj: array<f32>;

@@ -344,7 +344,8 @@ impl<'g> ChainRolloutKernel<'g> {
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("chain"),
                 contents: bytemuck::cast_slice(&words),
-                usage: wgpu::BufferUsages::STORAGE,
+                // the kernel's `var<uniform> CHAIN` (sized CHAIN_HEADER + CHAIN_STRIDE·N words, what `pack` writes)
+                usage: wgpu::BufferUsages::UNIFORM,
             });
         Ok(ChainRolloutKernel {
             gpu,
