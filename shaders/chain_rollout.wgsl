@@ -26,7 +26,8 @@
 //
 // Specialisation as in rollout.wgsl: SPEC_FLAGS holds the FLAG_* bits of every rollout of the dispatch,
 // OPTIMISED = 0 compiles the rollouts without optimisation with no gradient code, N_POINTS fixes the loops over
-// the optimised points. Loops run over the full 0..N with masks and index no private array by a run-time value.
+// the optimised points. Loops run over the full 0..N with masks and index no private array by a run-time value;
+// backward loops count an i32 down so that the index is the loop's counter (shaders/chain.wgsl's header says why).
 // Keep the structs in sync with src/gpu/chain_rollout.rs (tests/gpu_layout.rs checks them against naga).
 
 // fixed-point scale of the stored joint coordinates: 2²⁸ per radian (metre), as rollout.wgsl
@@ -98,7 +99,9 @@ struct ChainRolloutState {
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
-@group(0) @binding(1) var<storage, read> CHAIN: array<vec4<f32>>;
+// the packed chain (crate::gpu::chain::pack, CHAIN_HEADER + CHAIN_STRIDE·N words) as a uniform binding: under
+// lavapipe the unoptimised rollouts ran ~20% faster than with it in a storage binding (every stage reads it)
+@group(0) @binding(1) var<uniform> CHAIN: array<vec4<f32>, CHAIN_HEADER + CHAIN_STRIDE * N>;
 @group(0) @binding(2) var<storage, read> inputs: array<ChainRolloutIn>;
 @group(0) @binding(3) var<storage, read_write> states: array<ChainRolloutState>;
 @group(0) @binding(4) var<storage, read_write> traj: array<f32>;
@@ -154,8 +157,8 @@ fn reference3(t: f32) -> Ref3 {
 // Lᵀ x = y, the back substitution of chain_solve, with chain_inertia's factor.
 fn chain_back(y: array<f32, N>) -> array<f32, N> {
     var x = y;
-    for (var kk = 0u; kk < N; kk++) {
-        let i = N - 1u - kk;
+    for (var kk = i32(N) - 1; kk >= 0; kk--) {
+        let i = u32(kk);
         var a = x[i];
         for (var k = 0u; k < N; k++) {
             a -= select(0.0, hm[k * N + i], k > i) * x[k];
@@ -195,24 +198,6 @@ fn tf_product(t: array<array<f32, N>, 3>, f: array<array<f32, N>, 3>) -> mat3x3<
     return a;
 }
 
-// The rotation J(p, q, θ) of cyclic Jacobi (Golub & Van Loan 8.4): the identity but J_pp = J_qq = c, J_pq = s,
-// J_qp = −s, so that Jᵀ A J zeroes A_pq for (c, s) = jacobi_rotation(A_pp, A_qq, A_pq).
-fn givens(p: u32, q: u32, cs: vec2<f32>) -> mat3x3<f32> {
-    var g = mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
-    for (var col = 0u; col < 3u; col++) {
-        var column = vec3<f32>(0.0);
-        for (var row = 0u; row < 3u; row++) {
-            var e = select(0.0, 1.0, row == col);
-            e = select(e, cs.x, (row == p && col == p) || (row == q && col == q));
-            e = select(e, cs.y, row == p && col == q);
-            e = select(e, -cs.y, row == q && col == p);
-            column[row] = e;
-        }
-        g[col] = column;
-    }
-    return g;
-}
-
 // The top singular triple of a 3×3 matrix (crate::cpu::measures::top_singular_any on the f64 path): cyclic
 // Jacobi on AᵀA with the rotations accumulated, v the eigenvector of the largest eigenvalue, s = ‖A v‖, u = A v/s
 // (0 where s = 0).
@@ -222,25 +207,61 @@ struct Top {
     v: vec3<f32>,
 }
 
+// jacobi_step (the rotation J(p, q, θ) of Golub & Van Loan 8.4 applied to the five entries of the symmetric
+// matrix it changes, J_pp = J_qq = c, J_pq = s, J_qp = −s) with the accumulated rotations' columns p and q:
+// V ← V J changes only those, to c v_p − s v_q and s v_p + c v_q. The same rotations as the full products
+// Jᵀ M J and V J, with the zeroed entry set to 0 exactly and a sixth of the arithmetic.
+struct RotV {
+    pq: vec2<f32>,
+    r: vec2<f32>,
+    vp: vec3<f32>,
+    vq: vec3<f32>,
+}
+
+fn jacobi_step_v(app: f32, aqq: f32, apq: f32, arp: f32, arq: f32, vp: vec3<f32>, vq: vec3<f32>) -> RotV {
+    let cs = jacobi_rotation(app, aqq, apq);
+    let t = select(cs.y / cs.x, 0.0, cs.y == 0.0);
+    return RotV(
+        vec2<f32>(app - t * apq, aqq + t * apq),
+        vec2<f32>(cs.x * arp - cs.y * arq, cs.y * arp + cs.x * arq),
+        cs.x * vp - cs.y * vq,
+        cs.y * vp + cs.x * vq,
+    );
+}
+
 fn top_singular(a: mat3x3<f32>) -> Top {
-    var m = transpose(a) * a;
-    var vv = mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0));
+    let m = transpose(a) * a;
+    // the diagonal (a00, a11, a22) and the off-diagonal (a01, a02, a12), as eig_max3
+    var d = vec3<f32>(m[0][0], m[1][1], m[2][2]);
+    var o = vec3<f32>(m[1][0], m[2][0], m[2][1]);
+    var v0 = vec3<f32>(1.0, 0.0, 0.0);
+    var v1 = vec3<f32>(0.0, 1.0, 0.0);
+    var v2 = vec3<f32>(0.0, 0.0, 1.0);
     for (var sweep = 0u; sweep < JACOBI_SWEEPS; sweep++) {
-        var g = givens(0u, 1u, jacobi_rotation(m[0][0], m[1][1], m[1][0]));
-        m = transpose(g) * m * g;
-        vv = vv * g;
-        g = givens(0u, 2u, jacobi_rotation(m[0][0], m[2][2], m[2][0]));
-        m = transpose(g) * m * g;
-        vv = vv * g;
-        g = givens(1u, 2u, jacobi_rotation(m[1][1], m[2][2], m[2][1]));
-        m = transpose(g) * m * g;
-        vv = vv * g;
+        // (p, q) = (0, 1), r = 2
+        var st = jacobi_step_v(d.x, d.y, o.x, o.y, o.z, v0, v1);
+        d = vec3<f32>(st.pq.x, st.pq.y, d.z);
+        o = vec3<f32>(0.0, st.r.x, st.r.y);
+        v0 = st.vp;
+        v1 = st.vq;
+        // (p, q) = (0, 2), r = 1
+        st = jacobi_step_v(d.x, d.z, o.y, o.x, o.z, v0, v2);
+        d = vec3<f32>(st.pq.x, d.y, st.pq.y);
+        o = vec3<f32>(st.r.x, 0.0, st.r.y);
+        v0 = st.vp;
+        v2 = st.vq;
+        // (p, q) = (1, 2), r = 0
+        st = jacobi_step_v(d.y, d.z, o.z, o.x, o.y, v1, v2);
+        d = vec3<f32>(d.x, st.pq.x, st.pq.y);
+        o = vec3<f32>(st.r.x, st.r.y, 0.0);
+        v1 = st.vp;
+        v2 = st.vq;
     }
-    var v = vv[0];
-    var lam = m[0][0];
-    v = select(v, vv[1], m[1][1] > lam);
-    lam = max(lam, m[1][1]);
-    v = select(v, vv[2], m[2][2] > lam);
+    var v = v0;
+    var lam = d.x;
+    v = select(v, v1, d.y > lam);
+    lam = max(lam, d.y);
+    v = select(v, v2, d.z > lam);
     let av = a * v;
     let s = length(av);
     return Top(s, select(vec3<f32>(0.0), av / s, s > 0.0), v);
@@ -257,8 +278,8 @@ fn djac_times(c: Cols, w: array<f32, N>) -> DJac {
     var out: DJac;
     var after_lin = vec3<f32>(0.0);
     var after_ang = vec3<f32>(0.0);
-    for (var kk = 0u; kk < N; kk++) {
-        let k = N - 1u - kk;
+    for (var kk = i32(N) - 1; kk >= 0; kk--) {
+        let k = u32(kk);
         let rev = !prismatic(k);
         out.l[k] = select(vec3<f32>(0.0), cross(fr_axis[k], after_lin), rev);
         out.a[k] = select(vec3<f32>(0.0), cross(fr_axis[k], after_ang), rev);
@@ -556,8 +577,8 @@ fn finite(v: f32) -> bool {
 // The smallest joint outside its limits at q (word +7 of the packed chain), or NO_LIMIT.
 fn limit_hit(q: array<f32, N>) -> u32 {
     var hit = NO_LIMIT;
-    for (var kk = 0u; kk < N; kk++) {
-        let k = N - 1u - kk;
+    for (var kk = i32(N) - 1; kk >= 0; kk--) {
+        let k = u32(kk);
         let lim = joint_word(k, 7u);
         hit = select(hit, k, q[k] < lim.x || q[k] > lim.y);
     }
