@@ -102,6 +102,21 @@ fn cases() -> Vec<Case> {
             "bench rollouts --rollouts 1000000000000",
             &["--rollouts 1000000000000", "in memory"],
         ),
+        case(
+            "bench rollouts of a URDF arm",
+            "bench rollouts --arm panda --rollouts 1000000000000",
+            &["--rollouts 1000000000000", "in memory"],
+        ),
+        case(
+            "validate spatial rollouts",
+            "validate --spatial-rollouts 1000000000000",
+            &["--spatial-rollouts 1000000000000", "in memory"],
+        ),
+        case(
+            "montecarlo of a URDF arm",
+            "montecarlo --arm panda --rollouts 1000000000000 --out OUT",
+            &["--rollouts 1000000000000", "in memory"],
+        ),
         case("bench repeat", "bench sweep --repeat 0", &["--repeat 0"]),
         case(
             "bench target",

@@ -42,7 +42,12 @@ impl Validate {
             self.seed,
             self.arms,
             self.cells,
-            (self.rollouts, self.spatial_configs, self.spatial_rollouts),
+            (
+                self.rollouts,
+                self.spatial_configs,
+                self.spatial_rollouts,
+                self.spatial_chains,
+            ),
         )?;
         let gpu = Gpu::require(&self.gpu_opts)?;
         let rep = (self.arms > 0)

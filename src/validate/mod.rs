@@ -40,7 +40,7 @@ pub fn check_sizes(
     seed: u64,
     arms: usize,
     cells: usize,
-    (rollouts, spatial_configs, spatial_rollouts): (usize, usize, usize),
+    (rollouts, spatial_configs, spatial_rollouts, spatial_chains): (usize, usize, usize, usize),
 ) -> Result<(), InputError> {
     if cells == 0 {
         return Err(InputError::new(
@@ -83,5 +83,16 @@ pub fn check_sizes(
         memory: product(&[rollouts as u64, 3 * 4 * 1024]),
         ..Needs::default()
     }
-    .check("rollouts", rollouts, "the validation", None)
+    .check("rollouts", rollouts, "the validation", None)?;
+    // the spatial check: per disturbance and arm (the Panda and every chain) 3 strategies × 2 runs, each row on
+    // three paths, a few kB each, held for every arm at once
+    Needs {
+        memory: product(&[
+            spatial_rollouts as u64,
+            1 + spatial_chains as u64,
+            3 * 6 * 1024,
+        ]),
+        ..Needs::default()
+    }
+    .check("spatial-rollouts", spatial_rollouts, "the validation", None)
 }
