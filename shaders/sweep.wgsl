@@ -25,9 +25,10 @@ struct Axis {
     count: u32,
     // multi-index of the chunk's first cell along this axis
     start: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
+    // `count` as a divisor for udiv (shaders/udiv.wgsl)
+    div_magic: u32,
+    div_sh1: u32,
+    div_sh2: u32,
 }
 
 struct Link {
@@ -103,17 +104,20 @@ struct Closure {
 }
 
 fn closure(cell: u32) -> Closure {
-    // free joints: the chunk's start multi-index plus this cell's offset, in mixed radix (C order)
+    // free joints: the chunk's start multi-index plus this cell's offset, in mixed radix (C order), divided by
+    // udiv (shaders/udiv.wgsl: lavapipe runs a u32 division lane by lane)
     var qf: array<f32, N>;
     var rest = cell;
     var carry = 0u;
     for (var kk = 0u; kk < NF; kk++) {
         let k = NF - 1u - kk;
-        let count = P.axes[k].count;
-        let sum = P.axes[k].start + rest % count + carry;
-        rest = rest / count;
-        carry = sum / count;
-        qf[k] = grid_value(k, sum % count);
+        let a = P.axes[k];
+        let q = udiv(rest, a.div_magic, a.div_sh1, a.div_sh2);
+        // start < count and the remainder < count, carry ≤ 1: sum < 2·count, so the next carry is sum ≥ count
+        let sum = a.start + (rest - q * a.count) + carry;
+        rest = q;
+        carry = select(0u, 1u, sum >= a.count);
+        qf[k] = grid_value(k, sum - carry * a.count);
     }
 
     // forward kinematics of the free part (arm.wgsl), into the scratch p and e: e(θ_k) by composing the

@@ -76,7 +76,7 @@ fn rust_mirrors_match_naga_layout() {
         "Axis",
         size_of::<GpuAxis>(),
         align_of::<GpuAxis>(),
-        members!(GpuAxis: lo, step, hi, count, start, _pad0, _pad1, _pad2),
+        members!(GpuAxis: lo, step, hi, count, start, div_magic, div_sh1, div_sh2),
     );
     check(
         &module,

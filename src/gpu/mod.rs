@@ -50,6 +50,7 @@ pub mod rollout;
 pub mod rounds;
 pub mod stages;
 pub mod sweep;
+pub mod udiv;
 
 use anyhow::{bail, Context};
 use serde::Serialize;

@@ -33,9 +33,10 @@ pub struct GpuAxis {
     pub count: u32,
     /// Multi-index of the chunk's first cell along this axis.
     pub start: u32,
-    pub _pad0: u32,
-    pub _pad1: u32,
-    pub _pad2: u32,
+    /// `count` as a [`super::udiv::Divisor`]: the kernel unravels cells without a division.
+    pub div_magic: u32,
+    pub div_sh1: u32,
+    pub div_sh2: u32,
 }
 
 /// Keep in sync with `struct Link` in shaders/sweep.wgsl.
@@ -92,7 +93,12 @@ pub fn wgsl_constants() -> Vec<super::WgslConst> {
 /// the compaction of `shaders/compact.wgsl`), with the constants it shares with this file.
 pub fn specialise(n: usize) -> String {
     super::kernel_source(
-        &format!("{SHADER}\n{}\n{}", reduce::SHADER, compact::SHADER),
+        &format!(
+            "{SHADER}\n{}\n{}\n{}",
+            reduce::SHADER,
+            compact::SHADER,
+            super::udiv::SHADER
+        ),
         n,
         &wgsl_constants(),
     )
@@ -174,12 +180,16 @@ fn params(spec: &SweepSpec, aux: bool) -> GpuSweepParams {
     let d = spec.force_dir.normalize();
     params.force_dir = [d.x as f32, d.y as f32];
     for (k, a) in spec.grid.axes.iter().enumerate() {
+        let div = super::udiv::Divisor::new(a.count as u32);
         params.axes[k] = GpuAxis {
             lo: a.lo as f32,
             step: a.step() as f32,
             hi: a.hi as f32,
             count: a.count as u32,
-            ..GpuAxis::zeroed()
+            start: 0,
+            div_magic: div.magic,
+            div_sh1: div.sh1,
+            div_sh2: div.sh2,
         };
     }
     for (k, l) in spec.model.links.iter().enumerate() {
