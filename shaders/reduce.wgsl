@@ -41,7 +41,6 @@ var<workgroup> w_min: array<f32, WG>;
 var<workgroup> w_arg: array<u32, WG>;
 var<workgroup> w_max: array<f32, WG>;
 var<workgroup> w_cnt: array<vec3<u32>, WG>;
-var<workgroup> w_within: atomic<u32>;
 
 // the columns to reduce: every cell of the chunk, or its listed cells of 𝒜
 fn red_columns() -> u32 {
@@ -100,16 +99,16 @@ fn pieces(bits: u32) -> Pieces {
                   select(0u, sig >> ((32u - o) & 31u), o > 8u));
 }
 
-fn sum_add(acc: ptr<function, Digits>, bits: u32) {
+fn sum_add(acc: ptr<function, Digits>, bits: u32, finite: bool) {
     let e = (bits >> 23u) & 0xffu;
     let sig = select(bits & 0x7fffffu, (bits & 0x7fffffu) | 0x800000u, e > 0u);
     let pos = max(e, 1u) - 1u;
-    if ((*acc).base == 0xffffffffu) {
+    if (finite && (*acc).base == 0xffffffffu) {
         (*acc).base = max(pos, 12u) - 12u;
     }
     let s = pos - (*acc).base;
-    let inside = s < 24u;
-    (*acc).spill = (*acc).spill || !inside;
+    let inside = s < 24u && finite;
+    (*acc).spill = (*acc).spill || (finite && s >= 24u);
     let sh = select(0u, s, inside);
     let add_lo = select(0u, sig << sh, inside);
     let add_hi = select(0u, sig >> ((32u - sh) & 31u), inside && sh > 0u);
@@ -148,21 +147,28 @@ fn sum_flush(acc: Digits, lid: u32, base_f: u32, lo: u32, hi: u32) {
     w_rows[r + 4u] += w2;
 }
 
-// the workgroup's (min, argmin) with ties to the smaller index, max and counts, into slot 0
-fn tree_reduce(lid: u32) {
-    workgroupBarrier();
-    for (var st = WG / 2u; st > 0u; st = st / 2u) {
-        if (lid < st) {
-            let o = lid + st;
-            if (w_min[o] < w_min[lid] || (w_min[o] == w_min[lid] && w_arg[o] < w_arg[lid])) {
-                w_min[lid] = w_min[o];
-                w_arg[lid] = w_arg[o];
-            }
-            w_max[lid] = max(w_max[lid], w_max[o]);
-            w_cnt[lid] = w_cnt[lid] + w_cnt[o];
+// the workgroup's (min, argmin) with ties to the smaller index, max and counts, into slot 0: folded by
+// invocation 0 alone, in lane order, after the one barrier the caller has passed (lavapipe runs a workgroup's
+// SIMD vectors as coroutines switched at every barrier, and a tree's six barriers cost more than this loop)
+fn fold_lanes() {
+    var mn = w_min[0];
+    var arg = w_arg[0];
+    var mx = w_max[0];
+    var cnt = w_cnt[0];
+    for (var l = 1u; l < WG; l++) {
+        let m = w_min[l];
+        let a = w_arg[l];
+        if (m < mn || (m == mn && a < arg)) {
+            mn = m;
+            arg = a;
         }
-        workgroupBarrier();
+        mx = max(mx, w_max[l]);
+        cnt += w_cnt[l];
     }
+    w_min[0] = mn;
+    w_arg[0] = arg;
+    w_max[0] = mx;
+    w_cnt[0] = cnt;
 }
 
 @compute @workgroup_size(WG)
@@ -181,41 +187,37 @@ fn reduce_blocks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
     var mx = -inf;
     var cnt = vec3<u32>(0u, 0u, 0u);
     var acc = Digits(0xffffffffu, false, 0u, 0u);
+    // branch-free: lavapipe runs a `continue` as masks over the whole loop, which cost more than the selects
     for (var c = lo + lid; c < hi; c += WG) {
         let v = out[base + c];
         let bits = bitcast<u32>(v);
-        if (is_nan_bits(bits)) {
-            continue;
-        }
-        cnt.x += 1u;
-        if (bits == R.inf_bits) {
-            cnt.y += 1u;
-            continue;
-        }
-        if ((bits >> 31u) == 1u && (bits & 0x7fffffffu) != 0u) {
-            cnt.z += 1u;
-            continue;
-        }
-        sum_add(&acc, bits);
-        mx = max(mx, v);
-        if (v < mn) {
-            mn = v;
-            arg = c;
-        }
+        let nan = is_nan_bits(bits);
+        let pinf = bits == R.inf_bits;
+        let neg = !nan && (bits >> 31u) == 1u && (bits & 0x7fffffffu) != 0u;
+        let finite = !(nan || pinf || neg);
+        cnt += vec3<u32>(select(0u, 1u, !nan), select(0u, 1u, pinf), select(0u, 1u, neg));
+        sum_add(&acc, bits, finite);
+        mx = select(mx, max(mx, v), finite);
+        let lower = finite && v < mn;
+        mn = select(mn, v, lower);
+        arg = select(arg, c, lower);
     }
     sum_flush(acc, lid, base, lo, hi);
     w_min[lid] = mn;
     w_arg[lid] = arg;
     w_max[lid] = mx;
     w_cnt[lid] = cnt;
-    tree_reduce(lid);
-    // the rows' digits added column by column (below 2¹⁶ · RED_BLOCK: no overflow)
+    workgroupBarrier();
+    // the rows' digits added column by column (below 2¹⁶ · RED_BLOCK: no overflow), beside the fold
     if (lid < SUM_HALVES) {
         var t = 0u;
         for (var row = 0u; row < WG; row++) {
             t += w_rows[row * SUM_HALVES + lid];
         }
         atomicStore(&w_sum[lid], t);
+    }
+    if (lid == 0u) {
+        fold_lanes();
     }
     workgroupBarrier();
     if (lid == 0u) {
@@ -273,8 +275,9 @@ fn reduce_totals(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
     w_arg[lid] = arg;
     w_max[lid] = mx;
     w_cnt[lid] = cnt;
-    tree_reduce(lid);
+    workgroupBarrier();
     if (lid == 0u) {
+        fold_lanes();
         let r = s * RED_REC;
         atomicStore(&totals[r], bitcast<u32>(w_min[0]));
         atomicStore(&totals[r + 1u], w_arg[0]);
@@ -327,15 +330,20 @@ fn within_1_2(v: f32, m: f32) -> bool {
     return d > 4u || a <= (b << d);
 }
 
+// One global atomic per invocation with cells to count (integer additions in any order: deterministic); no
+// barrier (see fold_lanes). A block whose own minimum (its record from reduce_blocks, still in `blocks`) is not
+// within 1.2·min and that holds no negative value has no cell within: v ≤ 1.2·m is monotone in v, +inf and NaN
+// never count unless m = +inf, which the block minimum +inf then passes. The whole workgroup skips it, so on a
+// smooth field only the blocks near the minimum are read again.
 @compute @workgroup_size(WG)
 fn reduce_within(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let blk = wid.x;
     let s = wid.y;
-    if (lid == 0u) {
-        atomicStore(&w_within, 0u);
-    }
-    workgroupBarrier();
     let m = bitcast<f32>(atomicLoad(&totals[s * RED_REC]));
+    let rec = (s * R.blocks + blk) * RED_REC;
+    if (!within_1_2(bitcast<f32>(blocks[rec]), m) && blocks[rec + 6u] == 0u) {
+        return;
+    }
     let base = stat_field(s) * R.cells;
     let lo = blk * RED_BLOCK;
     let hi = min(red_columns(), lo + RED_BLOCK);
@@ -346,13 +354,6 @@ fn reduce_within(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
         }
     }
     if (n > 0u) {
-        atomicAdd(&w_within, n);
-    }
-    workgroupBarrier();
-    if (lid == 0u) {
-        let t = atomicLoad(&w_within);
-        if (t > 0u) {
-            atomicAdd(&totals[s * RED_REC + 5u], t);
-        }
+        atomicAdd(&totals[s * RED_REC + 5u], n);
     }
 }

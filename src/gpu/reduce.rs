@@ -13,8 +13,11 @@ use crate::spec::{ChunkStat, SUM_HALVES};
 
 /// The WGSL of the reductions (appended to the sweep kernel by [`super::sweep::specialise`]).
 pub const SHADER: &str = include_str!("../../shaders/reduce.wgsl");
-/// Cells per workgroup of the first pass (`RED_BLOCK` in the WGSL).
-pub const RED_BLOCK: u32 = 16384;
+/// Cells per workgroup of the first pass and of the count within 1.2·min (`RED_BLOCK` in the WGSL): 2¹⁵, so that
+/// a block's digit columns (64 rows, each of at most 2⁹ values' 16-bit pieces) stay below 2³¹. Larger blocks mean
+/// fewer workgroups, and lavapipe pays a fixed price per workgroup: 2¹⁵ against 2¹⁴ took the first pass of a
+/// 2048² paper sweep from 45 to 31 ms here.
+pub const RED_BLOCK: u32 = 32768;
 /// Words per record (`RED_REC`): min, argmin, max, valid, non-finite, within, negative, the sum's digits.
 pub const RED_REC: u32 = 32;
 /// The constants the reduction shares with the WGSL header.
@@ -134,7 +137,13 @@ impl RedSlot {
             bind(
                 gpu,
                 &pipelines[2],
-                &[(2, out), (3, &params), (5, &totals), (7, counts)],
+                &[
+                    (2, out),
+                    (3, &params),
+                    (4, &blocks),
+                    (5, &totals),
+                    (7, counts),
+                ],
             )?,
         ];
         Ok(RedSlot {
