@@ -7,8 +7,8 @@
 //                   (the very stores `main` makes for it), unless the output is compacted (below);
 //   compact_count   one invocation per block of CMP_BLOCK cells: the block's cells in 𝒜 into `counts[block]`;
 //   compact_scan    one workgroup: `counts` becomes the exclusive prefix sum of the block counts, the total goes
-//                   to `counts[blocks]` and the workgroups of the measures pass to `args` (an indirect dispatch:
-//                   the host never waits for the count);
+//                   to `counts[blocks]` and the workgroups of the measures pass and of the reductions to `args`
+//                   (indirect dispatches: the host never waits for the count);
 //   compact_scatter one invocation per block: the block's cells in 𝒜, in order, to `list` from the block's
 //                   prefix on, so the list is in ascending cell order whatever the scheduling (deterministic);
 //   compact_measure one invocation per listed cell: `evaluate` (the function `main` calls) for cell list[i].
@@ -120,6 +120,11 @@ fn compact_scan(@builtin(local_invocation_id) lid: vec3<u32>) {
         args[0] = x;
         args[1] = select(1u, (need + x - 1u) / max(x, 1u), need > 0u);
         args[2] = 1u;
+        // the reductions of the compacted columns (shaders/reduce.wgsl): one workgroup per block of listed cells
+        // and statistic, none for the empty blocks past them
+        args[3] = (total + RED_BLOCK - 1u) / RED_BLOCK;
+        args[4] = 10u * P.n_points;
+        args[5] = 1u;
     }
 }
 

@@ -252,7 +252,9 @@ fn reduce_totals(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
     var mx = -inf;
     var cnt = vec3<u32>(0u, 0u, 0u);
     var h: array<u32, SUM_HALVES>;
-    for (var b = lid; b < R.blocks; b += WG) {
+    // a compacted chunk's blocks past its listed cells were not dispatched (src/gpu/reduce.rs, dispatch_blocks)
+    let nb = (red_columns() + RED_BLOCK - 1u) / RED_BLOCK;
+    for (var b = lid; b < nb; b += WG) {
         let r = (s * R.blocks + b) * RED_REC;
         let bm = bitcast<f32>(blocks[r]);
         let ba = blocks[r + 1u];

@@ -19,6 +19,9 @@ pub const SHADER: &str = include_str!("../../shaders/compact.wgsl");
 pub const CMP_DIM: u32 = 65535;
 /// The constants the compaction shares with the WGSL header.
 pub const WGSL_CONSTANTS: [super::WgslConst; 2] = [("CMP_DIM", CMP_DIM), ("CMP_BLOCK", CMP_BLOCK)];
+/// Byte offset in the indirect-dispatch buffer of the reductions' workgroups (blocks of listed cells ×
+/// statistics), which the scan writes beside the measures pass's.
+pub const RED_ARGS_AT: u64 = 12;
 /// Cells per block of the count and scatter passes (one invocation, one word of `counts` each; `CMP_BLOCK`).
 pub const CMP_BLOCK: u32 = 64;
 /// The entry points, in the order they run.
@@ -75,7 +78,8 @@ impl CompactSlot {
             src,
         );
         let list = storage("compaction list", max_chunk, src);
-        let args = storage("compaction dispatch", 4, wgpu::BufferUsages::INDIRECT);
+        // words 0..3 the measures pass's workgroups, 3..6 the reductions' (RED_ARGS_AT)
+        let args = storage("compaction dispatch", 6, wgpu::BufferUsages::INDIRECT);
         let buffer = |b: u32| match b {
             0..=2 => sweep[b as usize],
             6 => &flags,
@@ -112,10 +116,11 @@ impl CompactSlot {
         })
     }
 
-    /// The buffers of the workgroup prefixes (and the count of cells in 𝒜) and of the list of those cells, which
-    /// the reductions of a compacted chunk read.
-    pub fn lists(&self) -> (&wgpu::Buffer, &wgpu::Buffer) {
-        (&self.counts, &self.list)
+    /// The buffers of the workgroup prefixes (and the count of cells in 𝒜), of the list of those cells and of the
+    /// indirect dispatches, which the reductions of a compacted chunk read (the reductions' workgroups, one per
+    /// block of listed cells, at byte [`RED_ARGS_AT`] of the last).
+    pub fn lists(&self) -> (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer) {
+        (&self.counts, &self.list, &self.args)
     }
 
     /// The chunk's cells of 𝒜 (indices in the chunk, ascending), once the chunk of `cells` cells recorded last in

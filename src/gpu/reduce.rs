@@ -53,6 +53,11 @@ pub struct RedSlot {
     /// Where the totals are read from: `totals` itself on unified memory, else a copy.
     staging: Option<wgpu::Buffer>,
     binds: Vec<wgpu::BindGroup>,
+    /// The compaction's indirect dispatches (the reductions' at [`super::compact::RED_ARGS_AT`]).
+    args: wgpu::Buffer,
+    /// Whether the chunk recorded last is compacted (its passes then dispatch one workgroup per block of listed
+    /// cells, from `args`, instead of one per block of the chunk).
+    compacted: bool,
     stats: usize,
     points: u32,
     cells: u32,
@@ -85,7 +90,7 @@ impl RedSlot {
     pub fn new(
         gpu: &Gpu,
         pipelines: &[wgpu::ComputePipeline],
-        (out, counts, list): (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer),
+        (out, counts, list, args): (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer),
         max_chunk: usize,
         points: usize,
     ) -> anyhow::Result<RedSlot> {
@@ -132,7 +137,7 @@ impl RedSlot {
             bind(
                 gpu,
                 &pipelines[1],
-                &[(3, &params), (4, &blocks), (5, &totals)],
+                &[(3, &params), (4, &blocks), (5, &totals), (7, counts)],
             )?,
             bind(
                 gpu,
@@ -152,6 +157,8 @@ impl RedSlot {
             totals,
             staging,
             binds,
+            args: args.clone(),
+            compacted: false,
             stats,
             points: points as u32,
             cells: 0,
@@ -179,6 +186,7 @@ impl RedSlot {
             ..GpuRedParams::zeroed()
         };
         self.cells = cells as u32;
+        self.compacted = compacted;
         gpu.queue
             .write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
         {
@@ -195,11 +203,22 @@ impl RedSlot {
             {
                 pass.set_pipeline(&pipelines[k]);
                 pass.set_bind_group(0, &self.binds[k], &[]);
-                pass.dispatch_workgroups(groups.0, groups.1, 1);
+                self.dispatch_blocks(&mut pass, k != 1, groups);
             }
         }
         if let Some(staging) = &self.staging {
             enc.copy_buffer_to_buffer(&self.totals, 0, staging, 0, staging.size());
+        }
+    }
+
+    /// Dispatches `groups` (blocks × statistics) of a pass over blocks, or, for a compacted chunk, only the
+    /// blocks that hold listed cells (the count the compaction's scan left in `args`: on a CPU adapter an empty
+    /// workgroup costs about as much as a full one's barriers). `per_block`: false for the totals' pass.
+    fn dispatch_blocks(&self, pass: &mut wgpu::ComputePass, per_block: bool, groups: (u32, u32)) {
+        if per_block && self.compacted {
+            pass.dispatch_workgroups_indirect(&self.args, super::compact::RED_ARGS_AT);
+        } else {
+            pass.dispatch_workgroups(groups.0, groups.1, 1);
         }
     }
 
@@ -230,7 +249,8 @@ impl RedSlot {
             });
             pass.set_pipeline(&pipelines[2]);
             pass.set_bind_group(0, &self.binds[2], &[]);
-            pass.dispatch_workgroups(self.cells.div_ceil(RED_BLOCK), self.stats as u32, 1);
+            let groups = (self.cells.div_ceil(RED_BLOCK), self.stats as u32);
+            self.dispatch_blocks(&mut pass, true, groups);
         }
         if let Some(staging) = &self.staging {
             enc.copy_buffer_to_buffer(&self.totals, 0, staging, 0, staging.size());

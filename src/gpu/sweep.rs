@@ -256,11 +256,11 @@ impl Slot {
             [&params_buf, points_buf, &out_buf],
             max_chunk,
         )?;
-        let (counts, list) = cmp.lists();
+        let (counts, list, args) = cmp.lists();
         let red = RedSlot::new(
             gpu,
             reductions,
-            (&out_buf, counts, list),
+            (&out_buf, counts, list, args),
             max_chunk,
             layout.points,
         )?;
