@@ -392,9 +392,15 @@ fn shared_constants_come_from_rust() {
     ];
     for (name, file, src, own) in &kernels {
         let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {e}"));
+        // the planar sweep has a workgroup size of its own (gpu::SWEEP_WORKGROUP)
+        let wg = if *name == "sweep" {
+            gpu::SWEEP_WORKGROUP
+        } else {
+            gpu::WORKGROUP
+        };
         let shared = [
             ("N", 5),
-            ("WG", gpu::WORKGROUP),
+            ("WG", wg),
             ("MAX_LINKS", gpu::MAX_LINKS as u32),
         ];
         for (c, v) in shared.iter().chain(own) {
@@ -404,6 +410,7 @@ fn shared_constants_come_from_rust() {
                 gpu::ARM_PRELUDE,
                 gpu::reduce::SHADER,
                 gpu::compact::SHADER,
+                gpu::udiv::SHADER,
             ] {
                 assert!(
                     !text.contains(&format!("const {c}:"))
@@ -418,7 +425,7 @@ fn shared_constants_come_from_rust() {
                 computes += 1;
                 assert_eq!(
                     ep.workgroup_size,
-                    [gpu::WORKGROUP, 1, 1],
+                    [wg, 1, 1],
                     "{name}: @workgroup_size of {}",
                     ep.name
                 );

@@ -167,7 +167,7 @@ impl CompactSlot {
     ) {
         let max_x = gpu.device.limits().max_compute_workgroups_per_dimension;
         let over = |invocations: u32| {
-            let groups = invocations.div_ceil(super::WORKGROUP);
+            let groups = invocations.div_ceil(super::SWEEP_WORKGROUP);
             let gx = groups.min(max_x);
             (gx, groups.div_ceil(gx))
         };

@@ -25,7 +25,7 @@ pub const WGSL_CONSTANTS: [super::WgslConst; 4] = [
     ("RED_BLOCK", RED_BLOCK),
     ("RED_REC", RED_REC),
     ("SUM_HALVES", SUM_HALVES as u32),
-    ("SUM_ROWS", SUM_HALVES as u32 * super::WORKGROUP),
+    ("SUM_ROWS", SUM_HALVES as u32 * super::SWEEP_WORKGROUP),
 ];
 /// The entry points, in the order they run.
 pub const ENTRIES: [&str; 3] = ["reduce_blocks", "reduce_totals", "reduce_within"];

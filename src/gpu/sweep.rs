@@ -19,7 +19,7 @@ pub const SHADER: &str = include_str!("../../shaders/sweep.wgsl");
 pub const MAX_AXES: usize = 14;
 pub const MAX_LINKS: usize = super::MAX_LINKS;
 /// Invocations per workgroup (`@workgroup_size(WG)` in the shader).
-pub const WORKGROUP: u32 = super::WORKGROUP;
+pub const WORKGROUP: u32 = super::SWEEP_WORKGROUP;
 /// Upper bound on one chunk's output buffer, to keep memory bounded on any device.
 const MAX_CHUNK_BYTES: u64 = 256 << 20;
 
@@ -92,7 +92,7 @@ pub fn wgsl_constants() -> Vec<super::WgslConst> {
 /// The shader text for an n-link arm (the sweep kernel and, after it, the reductions of `shaders/reduce.wgsl` and
 /// the compaction of `shaders/compact.wgsl`), with the constants it shares with this file.
 pub fn specialise(n: usize) -> String {
-    super::kernel_source(
+    super::kernel_source_wg(
         &format!(
             "{SHADER}\n{}\n{}\n{}",
             reduce::SHADER,
@@ -100,6 +100,7 @@ pub fn specialise(n: usize) -> String {
             super::udiv::SHADER
         ),
         n,
+        WORKGROUP,
         &wgsl_constants(),
     )
 }
@@ -465,7 +466,12 @@ impl ChunkEngine for SweepKernel<'_> {
             sl.cmp.record(gpu, &self.compaction, &mut enc, cells);
             enc
         } else {
-            gpu.dispatch("sweep", &self.pipeline, &sl.bind_group, cells as u32)
+            gpu.dispatch_wg(
+                "sweep",
+                &self.pipeline,
+                &sl.bind_group,
+                (cells as u32, WORKGROUP),
+            )
         };
         let whole = start == 0 && cells == spec.cells();
         if reduces {
