@@ -398,11 +398,7 @@ fn shared_constants_come_from_rust() {
         } else {
             gpu::WORKGROUP
         };
-        let shared = [
-            ("N", 5),
-            ("WG", wg),
-            ("MAX_LINKS", gpu::MAX_LINKS as u32),
-        ];
+        let shared = [("N", 5), ("WG", wg), ("MAX_LINKS", gpu::MAX_LINKS as u32)];
         for (c, v) in shared.iter().chain(own) {
             assert_eq!(wgsl_u32(&module, c), Some(*v), "{name}: const {c}");
             for text in [
