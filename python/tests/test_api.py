@@ -73,6 +73,9 @@ LONG_CALLS = {
 @pytest.mark.parametrize("name", sorted(LONG_CALLS))
 def test_ctrl_c_stops_long_calls_with_keyboard_interrupt(name):
     """SIGINT 0.3 s into a call that would run for tens of seconds raises KeyboardInterrupt within a second."""
+    # Python's own handler, as in an interactive session: a shell that starts the tests in the background
+    # (`cmd &` without job control) hands them SIGINT ignored, and Python then installs none
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
     t0 = time.monotonic()
     timer.start()
@@ -81,4 +84,5 @@ def test_ctrl_c_stops_long_calls_with_keyboard_interrupt(name):
             LONG_CALLS[name]()
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     assert time.monotonic() - t0 < 5.0
