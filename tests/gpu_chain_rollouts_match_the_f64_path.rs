@@ -13,6 +13,9 @@
 //! vectors of J H⁻¹ J_Fᵀ, u·λ₁/(λ₁ − λ₂), and differentiates κ(H)-conditioned solves; cases whose singular gap
 //! λ₂/λ₁ > 0.9 are skipped because there the singular vectors, and ∇s itself, are ill-defined); whole rollouts at
 //! the validation's 2e-3 relative + 1e-5 absolute (crate::validate::rollouts::ROLLOUT_REL, ROLLOUT_ABS).
+//!
+//! Also `validate --spatial-rollouts` (the check itself passes, and an interrupt leaves none of the random chains'
+//! URDF files behind).
 
 mod common;
 
@@ -538,9 +541,80 @@ fn the_spatial_rollout_validation_passes() {
     );
 }
 
+/// Whether `dir` holds a `.urdf` file at any depth.
+fn holds_urdf(dir: &std::path::Path) -> bool {
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .any(|e| {
+            let p = e.path();
+            p.extension().is_some_and(|x| x == "urdf") || (p.is_dir() && holds_urdf(&p))
+        })
+}
+
+/// SIGINT during `validate --spatial-rollouts` removes the random chains' URDF files with the rest of the run's
+/// unfinished outputs and exits 130: the run's TMPDIR is empty afterwards.
+fn an_interrupted_spatial_validation_leaves_no_chain_files() {
+    use std::time::{Duration, Instant};
+    let root = tempfile::tempdir().unwrap();
+    let tmp = root.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let args = [
+        "validate",
+        "--arms",
+        "0",
+        "--rollouts",
+        "0",
+        "--spatial-configs",
+        "0",
+        "--spatial-rollouts",
+        "64",
+        "--spatial-chains",
+        "3",
+    ];
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_forcesweep"))
+        .args(args)
+        .env("TMPDIR", &tmp)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !holds_urdf(&tmp) {
+        assert!(
+            child.try_wait().unwrap().is_none() && t0.elapsed() < Duration::from_secs(60),
+            "no chain written to {} while validate ran",
+            tmp.display()
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "validate ended before the signal"
+    );
+    // SAFETY: sending a signal to our own child process.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+    }
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    let left: Vec<_> = std::fs::read_dir(&tmp)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    assert!(
+        left.is_empty(),
+        "left in TMPDIR after the interrupt: {left:?}"
+    );
+}
+
 common::test_main!(
     cpu: [],
     gpu: [
+        an_interrupted_spatial_validation_leaves_no_chain_files,
         the_spatial_rollout_validation_passes,
         first_step_stages_match_the_f64_controller,
         disturbed_hold_rollouts_match_the_f64_path,

@@ -195,6 +195,8 @@ pub fn spatial_rollouts(
 ) -> anyhow::Result<RolloutReport> {
     use rand::SeedableRng;
     let dir = tempfile::tempdir()?;
+    // an interrupt removes the random chains' URDF files too (the TempDir's drop does otherwise)
+    let _pending = crate::util::interrupt::Pending::new(dir.path());
     let mut arms = vec![(
         "panda".to_string(),
         None::<String>,
