@@ -4,6 +4,7 @@
 //! bytes with `LP_NATIVE_VECTOR_WIDTH=256` as with the width the command line chooses, and the adapter's name
 //! says which width ran ("512 bits" exactly where the CPU has AVX-512 F, BW, DQ and VL, else "256 bits").
 
+#[allow(dead_code)]
 mod common;
 
 use std::path::Path;
