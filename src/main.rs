@@ -1,8 +1,6 @@
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
-    // before any thread starts: lavapipe's vector width, read when the first adapter opens
-    forcesweep::gpu::prefer_wide_cpu_vectors();
     // A closed stdout (`forcesweep eval --json | head -c 10`) ends the process quietly, as it does for other Unix
     // tools, instead of panicking in println!: Rust ignores SIGPIPE by default, so restore its default action.
     #[cfg(unix)]

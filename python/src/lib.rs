@@ -44,8 +44,6 @@ pub(crate) fn json_config<T: serde::de::DeserializeOwned>(text: &str, origin: &s
 
 #[pymodule]
 fn _forcesweep(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    // at import, before the GPU opens (forcesweep::gpu::prefer_wide_cpu_vectors)
-    forcesweep::gpu::prefer_wide_cpu_vectors();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("MEASURES", forcesweep::sweep::MEASURES.to_vec())?;
     m.add_class::<arm::Arm>()?;

@@ -10,35 +10,6 @@
 /// dynamics, the task reference), each a port of a function in [`crate::cpu`] named in its comment.
 pub const ARM_PRELUDE: &str = include_str!("../../shaders/arm.wgsl");
 
-/// Mesa's lavapipe (the CPU adapter) compiles every kernel for 256-bit vectors unless told otherwise, also on CPUs
-/// with AVX-512, where 512-bit vectors ran the 2048² paper sweep about 1.45× faster here with the same bytes in
-/// every output (the README's golden suite: only the adapter's name, "512 bits", changes). This asks for them
-/// (`LP_NATIVE_VECTOR_WIDTH=512`) where the CPU has AVX-512 F, BW, DQ and VL and the variable is not set: a user's
-/// own setting, or `LP_NATIVE_VECTOR_WIDTH=256`, wins. Returns whether it set it. It changes the process's
-/// environment, so the command line calls it first thing in `main` and the Python module when it is imported,
-/// before any other thread starts and before an adapter opens; GPU drivers do not read the variable.
-pub fn prefer_wide_cpu_vectors() -> bool {
-    const VAR: &str = "LP_NATIVE_VECTOR_WIDTH";
-    if std::env::var_os(VAR).is_some() || !avx512() {
-        return false;
-    }
-    std::env::set_var(VAR, "512");
-    true
-}
-
-#[cfg(target_arch = "x86_64")]
-fn avx512() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f")
-        && std::arch::is_x86_feature_detected!("avx512bw")
-        && std::arch::is_x86_feature_detected!("avx512dq")
-        && std::arch::is_x86_feature_detected!("avx512vl")
-}
-
-#[cfg(not(target_arch = "x86_64"))]
-fn avx512() -> bool {
-    false
-}
-
 /// Invocations per workgroup of every compute kernel but the planar sweep's (`@workgroup_size(WG)` in the WGSL).
 pub const WORKGROUP: u32 = 64;
 /// Invocations per workgroup of the planar sweep, its compaction and its reductions: 128, which measured about
