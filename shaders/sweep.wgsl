@@ -215,7 +215,8 @@ fn evaluate(cell: u32, cl: Closure) {
             out[(fa + 2u) * cells + cell] = sgn * acos_acc(cc);
         }
 
-        for (var pi = 0u; pi < P.n_points; pi++) {
+        // POINTS = P.n_points, a constant of the kernel (src/gpu/sweep.rs): the loop unrolls
+        for (var pi = 0u; pi < POINTS; pi++) {
             let pt = points[pi];
             // K = J_F X (so J H⁻¹ J_Fᵀ = Kᵀ) and A = J J_Fᵀ for r_A = p_link + d e_link (arm.wgsl)
             let fs = force_sums(body_point(pt.link, pt.dist), pt.link, jx);

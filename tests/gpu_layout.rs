@@ -63,7 +63,7 @@ fn check(
 
 #[test]
 fn rust_mirrors_match_naga_layout() {
-    let module = naga::front::wgsl::parse_str(&forcesweep::gpu::sweep::specialise(4))
+    let module = naga::front::wgsl::parse_str(&forcesweep::gpu::sweep::specialise(4, 1))
         .expect("shaders/sweep.wgsl parses");
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).expect("layout");
@@ -191,7 +191,7 @@ fn rollout_and_heatmap_mirrors_match_naga_layout() {
 #[test]
 fn every_specialisation_validates() {
     for n in 3..=MAX_LINKS {
-        let src = forcesweep::gpu::sweep::specialise(n);
+        let src = forcesweep::gpu::sweep::specialise(n, 1 + n % 3);
         assert!(src.contains(&format!("const N: u32 = {n}u;")));
         let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("n = {n}: {e}"));
         naga::valid::Validator::new(
@@ -374,8 +374,8 @@ fn shared_constants_come_from_rust() {
         (
             "sweep",
             sweep::SHADER,
-            sweep::specialise(5),
-            sweep::wgsl_constants(),
+            sweep::specialise(5, 2),
+            sweep::wgsl_constants(2),
         ),
         (
             "rollout",
