@@ -14,7 +14,8 @@ use crate::spec::{ChunkStat, SUM_HALVES};
 /// The WGSL of the reductions (appended to the sweep kernel by [`super::sweep::specialise`]).
 pub const SHADER: &str = include_str!("../../shaders/reduce.wgsl");
 /// Cells per workgroup of the first pass and of the count within 1.2·min (`RED_BLOCK` in the WGSL): 2¹⁵, so that
-/// a block's digit columns (64 rows, each of at most 2⁹ values' 16-bit pieces) stay below 2³¹. Larger blocks mean
+/// a block's digit columns (one row per invocation, [`super::SWEEP_WORKGROUP`] rows of RED_BLOCK / WG values' 16-bit
+/// pieces, at most one piece per value and digit) stay near 2¹⁶ · RED_BLOCK = 2³¹, below 2³². Larger blocks mean
 /// fewer workgroups, and lavapipe pays a fixed price per workgroup: 2¹⁵ against 2¹⁴ took the first pass of a
 /// 2048² paper sweep from 45 to 31 ms here.
 pub const RED_BLOCK: u32 = 32768;

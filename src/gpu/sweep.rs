@@ -303,8 +303,8 @@ impl<'g> SweepKernel<'g> {
         let source = specialise(n, spec.points.len());
         spec.validate()?;
         // SAFETY: every index in the kernel is in bounds by construction: loops run to the compile-time N or to
-        // `n_points` or POINTS (both the length of the points buffer), point links are < N (checked by `SweepSpec::validate`
-        // above), and `out` is indexed below fields × chunk_cells, its size.
+        // `n_points` or POINTS (both the length of the points buffer), point links are < N (checked by
+        // `SweepSpec::validate` above), and `out` is indexed below fields × chunk_cells, its size.
         // The reductions index `out` below fields × chunk_cells (their statistics map to the measure fields of
         // `n_points` points), `blocks` below blocks × statistics × RED_REC and `totals` below statistics ×
         // RED_REC, the sizes RedSlot gives them.
