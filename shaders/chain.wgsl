@@ -22,7 +22,8 @@
 // frame), chain_columns (Jacobian columns of a body point), chain_inertia (H by CRBA, and its Cholesky factor),
 // chain_h (an entry of H), chain_motion, chain_point_acceleration and chain_rnea (the velocity recursion, J̇q̇ of a
 // point, h + g), chain_solve (H⁻¹ b), chain_accel (forward dynamics), small_chol, small_solve and small_solve3 (M×M Cholesky and
-// solves), task_entry (the task Jacobian), sigma_max3 (σ_max of a 3×3 matrix), chain_measures (ψ⁺, ψ̄, ψ_F⁺,
+// solves), task_entry (the task Jacobian), sigma_max3 (σ_max of a 3×3 matrix, with eig_extremes3, null_vector and
+// compressed_max), chain_measures (ψ⁺, ψ̄, ψ_F⁺,
 // ψ̄_F and s of a force point).
 //
 // As in arm.wgsl, loops run over the full 0..N with masks instead of run-time bounds, and no private array is
@@ -326,8 +327,8 @@ fn chain_accel(qd: array<f32, N>, tau: array<f32, N>) -> array<f32, N> {
     return chain_solve(rhs);
 }
 
-// Sweeps of the cyclic Jacobi method in sigma_max3: it converges quadratically, and four sweeps take a 3×3
-// symmetric matrix to diagonal in f32.
+// Sweeps of the cyclic Jacobi method (shaders/chain_rollout.wgsl's eigenvectors of the 3×3 B Bᵀ): it converges
+// quadratically, and four sweeps take a 3×3 symmetric matrix to diagonal in f32.
 const JACOBI_SWEEPS: u32 = 5u;
 
 // The rotation of cyclic Jacobi that zeroes the (p, q) entry of a symmetric matrix with entries app, aqq, apq:
@@ -346,41 +347,85 @@ struct Sym3 {
     o: vec3<f32>, // a01, a02, a12
 }
 
-// One Jacobi rotation zeroing the (p, q) entry of a symmetric 3×3 matrix, r the third index, with the entries
-// passed as app, aqq, apq, arp, arq: returns the new (app, aqq), (arp, arq) (apq becomes 0; Golub & Van Loan,
-// Algorithm 8.5.2, applied to the entries it changes).
-struct Rot3 {
-    pq: vec2<f32>,
-    r: vec2<f32>,
+// A vector of the null space of B − λ I for the symmetric 3×3 B = Sym3(d, o) and a simple eigenvalue λ of it:
+// the largest of the cross products of the rows of B − λ I (each is orthogonal to the two rows, so to the range
+// of B − λ I; Kopp 2008, "Efficient numerical diagonalization of hermitian 3×3 matrices", sec. 3.1).
+fn null_vector(b: Sym3, lam: f32) -> vec3<f32> {
+    let r0 = vec3<f32>(b.d.x - lam, b.o.x, b.o.y);
+    let r1 = vec3<f32>(b.o.x, b.d.y - lam, b.o.z);
+    let r2 = vec3<f32>(b.o.y, b.o.z, b.d.z - lam);
+    let c01 = cross(r0, r1);
+    let c02 = cross(r0, r2);
+    let c12 = cross(r1, r2);
+    let n01 = dot(c01, c01);
+    let n02 = dot(c02, c02);
+    let v = select(c02, c01, n01 >= n02);
+    return select(v, c12, dot(c12, c12) > max(n01, n02));
 }
 
-fn jacobi_step(app: f32, aqq: f32, apq: f32, arp: f32, arq: f32) -> Rot3 {
-    let cs = jacobi_rotation(app, aqq, apq);
-    let t = select(cs.y / cs.x, 0.0, cs.y == 0.0);
-    return Rot3(vec2<f32>(app - t * apq, aqq + t * apq), vec2<f32>(cs.x * arp - cs.y * arq, cs.y * arp + cs.x * arq));
+// The largest and the smallest eigenvalue of the symmetric 3×3 B by the trigonometric solution of its
+// characteristic cubic (Smith 1961, "Eigenvalues of a symmetric 3×3 matrix", CACM 4(4)): λ = q + 2p cos(φ + 2πk/3),
+// φ = acos(det((B − q I)/p)/2)/3, q = tr B/3, p² = ‖B − q I‖²_F/6. Accurate to about u·‖B‖ where the eigenvalues are
+// well apart, to √u·‖B‖ only where two meet (acos is steep at ±1): sigma_max3 refines it.
+fn eig_extremes3(b: Sym3) -> vec2<f32> {
+    let q = (b.d.x + b.d.y + b.d.z) * (1.0 / 3.0);
+    let dq = b.d - vec3<f32>(q);
+    let o = b.o;
+    let p2 = (dot(dq, dq) + 2.0 * dot(o, o)) * (1.0 / 6.0);
+    let p = sqrt(p2);
+    let det = dq.x * (dq.y * dq.z - o.z * o.z) - o.x * (o.x * dq.z - o.z * o.y) + o.y * (o.x * o.z - dq.y * o.y);
+    let r = clamp(select(det / (2.0 * p2 * p), 0.0, p2 == 0.0), -1.0, 1.0);
+    let phi = acos(r) * (1.0 / 3.0);
+    return vec2<f32>(q + 2.0 * p * cos(phi), q + 2.0 * p * cos(phi + 2.0943951));
 }
 
-// The largest eigenvalue of a symmetric 3×3 matrix by cyclic Jacobi (the f64 twin is nalgebra's SVD, through
-// crate::cpu::measures::sigma_max), each rotation applied to the five entries it changes.
-fn eig_max3(m: mat3x3<f32>) -> f32 {
-    var a = Sym3(vec3<f32>(m[0][0], m[1][1], m[2][2]), vec3<f32>(m[1][0], m[2][0], m[2][1]));
-    for (var sweep = 0u; sweep < JACOBI_SWEEPS; sweep++) {
-        // (p, q) = (0, 1), r = 2
-        var st = jacobi_step(a.d.x, a.d.y, a.o.x, a.o.y, a.o.z);
-        a = Sym3(vec3<f32>(st.pq.x, st.pq.y, a.d.z), vec3<f32>(0.0, st.r.x, st.r.y));
-        // (p, q) = (0, 2), r = 1
-        st = jacobi_step(a.d.x, a.d.z, a.o.y, a.o.x, a.o.z);
-        a = Sym3(vec3<f32>(st.pq.x, a.d.y, st.pq.y), vec3<f32>(st.r.x, 0.0, st.r.y));
-        // (p, q) = (1, 2), r = 0
-        st = jacobi_step(a.d.y, a.d.z, a.o.z, a.o.x, a.o.y);
-        a = Sym3(vec3<f32>(a.d.x, st.pq.x, st.pq.y), vec3<f32>(st.r.x, st.r.y, 0.0));
-    }
-    return max(a.d.x, max(a.d.y, a.d.z));
+// The largest eigenvalue of the compression of AᵀA onto the plane orthogonal to the unit vector w, i.e. the
+// squared σ_max of A restricted to that plane (the 2×2 Gram matrix of A u₁, A u₂ for an orthogonal basis u₁, u₂ of
+// the plane, its largest eigenvalue in closed form); 0 where the basis is degenerate.
+fn compressed_max(a: mat3x3<f32>, w: vec3<f32>) -> f32 {
+    let aw = abs(w);
+    let e = select(select(vec3<f32>(0.0, 0.0, 1.0), vec3<f32>(0.0, 1.0, 0.0), aw.y <= aw.z),
+        vec3<f32>(1.0, 0.0, 0.0), aw.x <= aw.y && aw.x <= aw.z);
+    let u1 = cross(w, e);
+    let u2 = cross(w, u1);
+    let n1 = dot(u1, u1);
+    let n2 = dot(u2, u2);
+    let ok = n1 > 1e-30 && n2 > 1e-30;
+    let au1 = a * u1;
+    let au2 = a * u2;
+    let g11 = dot(au1, au1) / select(1.0, n1, ok);
+    let g22 = dot(au2, au2) / select(1.0, n2, ok);
+    let g12 = dot(au1, au2) * inverseSqrt(select(1.0, n1 * n2, ok));
+    let h = 0.5 * (g11 - g22);
+    return select(0.0, 0.5 * (g11 + g22) + sqrt(h * h + g12 * g12), ok);
 }
 
-// σ_max of a 3×3 matrix: √λ_max(AᵀA) (crate::cpu::measures::sigma_max on the f64 path).
-fn sigma_max3(a: mat3x3<f32>) -> f32 {
-    return sqrt(max(eig_max3(transpose(a) * a), 0.0));
+// σ_max of a 3×3 matrix (crate::cpu::measures::sigma_max on the f64 path, nalgebra's SVD): √λ_max(AᵀA), in closed
+// form and refined. A is scaled by its largest entry (no overflow or underflow in the cubic), λ₁ and λ₃ of B = AᵀA
+// come from eig_extremes3, and λ_max is the larger of two Rayleigh–Ritz values, each a lower bound of λ_max
+// (Courant–Fischer; Cauchy's interlacing for the compression) and exact to second order in the error of the
+// vector it uses: ‖A v‖²/‖v‖² for v the null vector of B − λ₁ I, accurate where λ₁ stands apart from λ₂; and
+// the compression of B orthogonal to the null vector of B − λ₃ I, accurate where λ₁ and λ₂ meet — the case of a
+// minimum of s, where the largest singular value is typically double. Where both vectors vanish (all three
+// eigenvalues equal) λ₁ of the cubic is exact. tests/gpu_chain_stages.rs holds it within 32 u of the SVD on
+// random matrices and on spectra with a double, a triple, a zero and a nearly double largest value, at scales
+// 10⁻¹⁵ … 10¹⁵. Costs about a third of five sweeps of cyclic Jacobi on lavapipe.
+fn sigma_max3(a_in: mat3x3<f32>) -> f32 {
+    let c = max(max(abs(a_in[0]), abs(a_in[1])), abs(a_in[2]));
+    let mx = max(c.x, max(c.y, c.z));
+    let a = a_in * select(1.0 / mx, 0.0, mx == 0.0);
+    let m = transpose(a) * a;
+    let b = Sym3(vec3<f32>(m[0][0], m[1][1], m[2][2]), vec3<f32>(m[1][0], m[2][0], m[2][1]));
+    let l = eig_extremes3(b);
+    let v = null_vector(b, l.x);
+    let vv = dot(v, v);
+    let av = a * v;
+    let ray = select(0.0, dot(av, av) / vv, vv > 1e-30);
+    let w = null_vector(b, l.y);
+    let ww = dot(w, w);
+    let comp = select(0.0, compressed_max(a, w * inverseSqrt(select(1.0, ww, ww > 1e-30))), ww > 1e-30);
+    let best = max(ray, comp);
+    return mx * sqrt(max(select(best, l.x, best <= 0.0), 0.0));
 }
 
 // An M×M symmetric positive definite matrix's Cholesky factor, row-major, with 1/L_jj; ok = positive definite

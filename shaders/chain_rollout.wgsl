@@ -207,8 +207,10 @@ struct Top {
     v: vec3<f32>,
 }
 
-// jacobi_step (the rotation J(p, q, θ) of Golub & Van Loan 8.4 applied to the five entries of the symmetric
-// matrix it changes, J_pp = J_qq = c, J_pq = s, J_qp = −s) with the accumulated rotations' columns p and q:
+// One Jacobi rotation zeroing the (p, q) entry of a symmetric 3×3 matrix, r the third index (the rotation J(p, q, θ)
+// of Golub & Van Loan 8.4, Algorithm 8.5.2, applied to the five entries of the symmetric matrix it changes,
+// J_pp = J_qq = c, J_pq = s, J_qp = −s: returns the new (app, aqq), (arp, arq)), with the accumulated rotations'
+// columns p and q:
 // V ← V J changes only those, to c v_p − s v_q and s v_p + c v_q. The same rotations as the full products
 // Jᵀ M J and V J, with the zeroed entry set to 0 exactly and a sixth of the arithmetic.
 struct RotV {
@@ -231,7 +233,7 @@ fn jacobi_step_v(app: f32, aqq: f32, apq: f32, arp: f32, arq: f32, vp: vec3<f32>
 
 fn top_singular(a: mat3x3<f32>) -> Top {
     let m = transpose(a) * a;
-    // the diagonal (a00, a11, a22) and the off-diagonal (a01, a02, a12), as eig_max3
+    // the diagonal (a00, a11, a22) and the off-diagonal (a01, a02, a12), as Sym3
     var d = vec3<f32>(m[0][0], m[1][1], m[2][2]);
     var o = vec3<f32>(m[1][0], m[2][0], m[2][1]);
     var v0 = vec3<f32>(1.0, 0.0, 0.0);

@@ -358,6 +358,80 @@ fn run_chain(label: &str, chain: &Chain, task: Task, seed: u64, count: usize) {
     w.assert(label);
 }
 
+/// A random rotation (QR of a Gaussian matrix, signs fixed so that it is a rotation).
+fn random_rotation(r: &mut impl Rng) -> DMat3 {
+    let g = DMatrix::from_fn(3, 3, |_, _| {
+        let (u, v): (f64, f64) = (r.gen_range(1e-12..1.0), r.gen_range(0.0..1.0));
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    });
+    let q = g.qr().q();
+    let d = if q.determinant() < 0.0 { -1.0 } else { 1.0 };
+    DMat3::from_cols_array(&std::array::from_fn(|i| {
+        q[(i % 3, i / 3)] * if i >= 6 { d } else { 1.0 }
+    }))
+}
+
+/// σ_max3 on the spectra where a closed form is weakest, against nalgebra's SVD of the same f32 matrix, within the
+/// stage tests' 32 u: U diag(σ) Vᵀ with a double largest value (the typical case at a minimum of s), a nearly
+/// double one (relative gaps 10⁻⁹ … 10⁻¹), a triple one and nearly so, rank one and two, at scales 10⁻¹⁵ … 10¹⁵,
+/// and the zero matrix (exactly 0).
+fn sigma_max3_holds_on_degenerate_spectra() {
+    let chain = rounded(&panda());
+    let kernel = ChainStageKernel::new(gpu(), &chain, 3, &urdf_limits(&chain))
+        .expect("compiling the chain stages");
+    let mut r = rng(11);
+    let mut spectra: Vec<[f64; 3]> =
+        vec![[0.0; 3], [1.0, 1.0, 1.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]];
+    for gap in [0.0, 1e-9, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1] {
+        for third in [0.0, 1e-6, 1e-3, 0.3, 0.9] {
+            spectra.push([1.0, 1.0 - gap, third * (1.0 - gap)]);
+        }
+        spectra.push([1.0, 1.0 - gap, 1.0 - 2.0 * gap]);
+    }
+    let mut cases = Vec::new();
+    for s in &spectra {
+        for scale in [1e-15, 1e-5, 1.0, 1e5, 1e15] {
+            for _ in 0..8 {
+                let d = DMat3::from_diagonal(DVec3::from_array(*s) * scale);
+                let m = rm(random_rotation(&mut r) * d * random_rotation(&mut r).transpose());
+                cases.push(m);
+            }
+        }
+    }
+    let template = &self::cases(&chain, 12, 1)[0];
+    let inputs: Vec<GpuChainStageIn> = cases
+        .iter()
+        .map(|&m| {
+            let mut g = input(template);
+            for row in 0..3 {
+                let v = m.row(row);
+                g.m[row] = [v.x as f32, v.y as f32, v.z as f32, 0.0];
+            }
+            g
+        })
+        .collect();
+    let out = kernel.run(&inputs).expect("running the chain stages");
+    let mut w = Worst::default();
+    for (m, o) in cases.iter().zip(&out) {
+        let s = sigma_max(&DMatrix::from_fn(3, 3, |i, j| m.row(i)[j]));
+        let got = o.small[1] as f64;
+        if s == 0.0 {
+            w.check(
+                "sigma_max3 of the zero matrix",
+                got.abs(),
+                f64::MIN_POSITIVE,
+            );
+        } else {
+            w.check(
+                "sigma_max3, degenerate spectra",
+                (got - s).abs(),
+                32.0 * U * s,
+            );
+        }
+    }
+    w.assert("sigma_max3");
+}
+
 fn panda_position_stages() {
     run_chain("panda, position", &panda(), Task::Position, 1, 200);
 }
@@ -419,5 +493,5 @@ fn spatial_validation_passes() {
 
 common::test_main!(
     cpu: [],
-    gpu: [panda_position_stages, panda_pose_stages, random_chain_stages, spatial_validation_passes]
+    gpu: [sigma_max3_holds_on_degenerate_spectra, panda_position_stages, panda_pose_stages, random_chain_stages, spatial_validation_passes]
 );
