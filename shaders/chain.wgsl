@@ -236,18 +236,31 @@ fn world_body(k: u32) -> Body {
 
 // Two bodies as one (crate::model::chain::RigidInertia::combined): the masses add, the centre of mass is their
 // weighted mean, the tensors move to it by the parallel-axis theorem; a massless pair keeps the first's centre.
+// The parallel-axis terms of m_a at c_a − c and of m_b at c_b − c sum to that of the reduced mass m_a m_b / m at
+// d = c_a − c_b (c_a − c = m_b d / m, c_b − c = −m_a d / m), which is what is computed.
 fn combined(a: Body, b: Body) -> Body {
     let m = a.m + b.m;
     let c = select(a.c, (a.c * a.m + b.c * b.m) / m, m > 0.0);
-    return Body(m, c, a.i + point_tensor(a.m, a.c - c) + b.i + point_tensor(b.m, b.c - c));
+    let mu = select(0.0, a.m * b.m / m, m > 0.0);
+    return Body(m, c, a.i + b.i + point_tensor(mu, a.c - b.c));
 }
 
 // H(q) by CRBA (crate::cpu::rigid::dynamics::crba_with): the composite C_j of bodies j…n−1 moving with joint j at
 // unit speed has momentum p = m a_j × (c − o_j) and angular momentum I_C a_j about its centre (revolute; p = m a_j,
 // no angular momentum for a prismatic joint), and H_ij (i ≤ j) = a_i · (L + (c − o_i) × p) (revolute i) or
-// a_i · p (prismatic i). Then the Cholesky factor H = L Lᵀ (nalgebra's on the f64 path) in place. False if H is
-// not positive definite. Needs chain_frames.
+// a_i · p (prismatic i). With n_j = L + c × p, the angular momentum about the world origin, the revolute entry is
+// a_i · n_j + (o_i × a_i) · p (a_i · (o_i × p) = −(o_i × a_i) · p): two dot products per entry with per-joint
+// vectors (ã_i, b̃_i) = (a_i, o_i × a_i), or (0, a_i) for a prismatic i. Then the Cholesky factor H = L Lᵀ
+// (nalgebra's on the f64 path) in place. False if H is not positive definite. Needs chain_frames.
 fn chain_inertia() -> bool {
+    var pair_n: array<vec3<f32>, N>;
+    var pair_p: array<vec3<f32>, N>;
+    for (var i = 0u; i < N; i++) {
+        let a = fr_axis[i];
+        let pr = prismatic(i);
+        pair_n[i] = select(a, vec3<f32>(0.0), pr);
+        pair_p[i] = select(cross(fr_pos[i], a), a, pr);
+    }
     var comp = Body(0.0, vec3<f32>(0.0), mat3x3<f32>(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0)));
     for (var kk = i32(N) - 1; kk >= 0; kk--) {
         let j = u32(kk);
@@ -255,9 +268,9 @@ fn chain_inertia() -> bool {
         let a = fr_axis[j];
         let pj = prismatic(j);
         let p = select(cross(a, comp.c - fr_pos[j]) * comp.m, a * comp.m, pj);
-        let l = select(comp.i * a, vec3<f32>(0.0), pj);
+        let n = select(comp.i * a, vec3<f32>(0.0), pj) + cross(comp.c, p);
         for (var i = 0u; i < N; i++) {
-            let v = select(dot(fr_axis[i], l + cross(comp.c - fr_pos[i], p)), dot(fr_axis[i], p), prismatic(i));
+            let v = dot(pair_n[i], n) + dot(pair_p[i], p);
             hm[i * N + j] = select(hm[i * N + j], v, i < j);
             h_diag[j] = select(h_diag[j], v, i == j);
         }
