@@ -3,9 +3,13 @@
 // start configuration (the free joints' grid values of the cell, the solved joints' seed values), takes the
 // fixed number of damped least-squares Newton steps on the solved joints, decides whether the sample lies in 𝒜
 // (the task residual within the tolerances, the joints within their limits, H positive definite, the Gram
-// matrices regular) and evaluates the five measures at every force point.
+// matrices regular) and evaluates the five measures at every force point. With P.reduce = 1 an invocation takes
+// LANE_SAMPLES consecutive samples and writes no per-sample output but the reductions of their measures
+// (whatever the status): the benchmark's mode (crate::gpu::manifold::ManifoldKernel::run_reduced), where the
+// host reads RED_WORDS words per statistic and LANE_SAMPLES samples instead of N + 1 + 5·points words per sample.
 //
-// The host prepends the generated constants (N, M, WG, MAX_LINKS, CHAIN_HEADER, CHAIN_STRIDE, STATUS_*: see
+// The host prepends the generated constants (N, M, WG, MAX_LINKS, CHAIN_HEADER, CHAIN_STRIDE, STATUS_*, RED_WORDS,
+// LANE_SAMPLES: see
 // src/gpu/manifold.rs) and shaders/chain.wgsl. Keep the structs in sync with src/gpu/manifold.rs
 // (GpuManifoldParams, GpuManifoldJoint, GpuManifoldPoint); tests/gpu_layout.rs checks them against naga.
 
@@ -16,10 +20,12 @@ struct ManifoldParams {
     seeds: u32,
     points: u32,
     iterations: u32,
-    _pad0: u32,
+    // 0: every sample's status, configuration and measures into STATUS, QOUT and VALUES; 1: only the reductions
+    // of the measures, per invocation of LANE_SAMPLES samples, into VALUES (main_reduced)
+    reduce: u32,
     _pad1: u32,
     _pad2: u32,
-    // λ², tol_pos, tol_rot, NaN
+    // λ², tol_pos, tol_rot, 0 (unused)
     newton: vec4<f32>,
     // x_d (w unused) and the rows of R_d (pose task)
     goal: vec4<f32>,
@@ -48,7 +54,8 @@ struct ManifoldPoint {
 @group(0) @binding(3) var<storage, read> AXES: array<f32>;
 @group(0) @binding(4) var<storage, read> SEEDS: array<f32>;
 @group(0) @binding(5) var<storage, read> POINTS: array<ManifoldPoint>;
-// per sample: its status; its configuration (N values); per point the five measures
+// per sample: its status; its configuration (N values); per point the five measures. With P.reduce = 1, VALUES
+// holds per invocation and statistic one record of RED_WORDS words instead (main_reduced).
 @group(0) @binding(6) var<storage, read_write> STATUS: array<u32>;
 @group(0) @binding(7) var<storage, read_write> QOUT: array<f32>;
 @group(0) @binding(8) var<storage, read_write> VALUES: array<f32>;
@@ -145,13 +152,18 @@ fn within_limits(q: array<f32, N>) -> bool {
     return ok;
 }
 
-@compute @workgroup_size(WG)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let local = gid.x + gid.y * nwg.x * WG;
-    if (local >= P.count) {
-        return;
-    }
-    var q = start(P.start + local);
+// A sample after Newton's method, with chain_frames and chain_inertia run at its configuration: the
+// configuration, its status before the force points' Gram matrices are looked at, whether H is positive
+// definite, and the task Jacobian's columns.
+struct Sample {
+    q: array<f32, N>,
+    status: u32,
+    ok: bool,
+    jt: Cols,
+}
+
+fn prepare(i: u32) -> Sample {
+    var q = start(i);
     for (var it = 0u; it < P.iterations; it++) {
         chain_frames(q);
         q = newton_step(q);
@@ -164,24 +176,96 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         status = STATUS_OUTSIDE_LIMITS;
     }
     let ok = chain_inertia();
-    let tip = chain_tip();
-    let jt = chain_columns(N - 1u, tip);
+    return Sample(q, status, ok, chain_columns(N - 1u, chain_tip()));
+}
+
+// The five measures of force point p at the prepared sample (crate::spec::MEASURES' order), and whether a Gram
+// matrix was singular there.
+struct PointValues {
+    v: array<f32, 5>,
+    singular: bool,
+}
+
+fn point_values(s: Sample, p: u32) -> PointValues {
+    let pt = POINTS[p];
+    let jf = chain_columns(pt.body, chain_point(pt.body, pt.offset));
+    let ms = chain_measures(s.jt, jf, P.dir.xyz);
+    return PointValues(array<f32, 5>(ms.psi_pinv, ms.psi_dyn, ms.psi_f_pinv, ms.psi_f_dyn, ms.s), ms.singular);
+}
+
+@compute @workgroup_size(WG)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let local = gid.x + gid.y * nwg.x * WG;
+    if (P.reduce == 1u) {
+        main_reduced(local);
+        return;
+    }
+    if (local >= P.count) {
+        return;
+    }
+    let s = prepare(P.start + local);
+    var status = s.status;
     for (var p = 0u; p < P.points; p++) {
-        let pt = POINTS[p];
-        let jf = chain_columns(pt.body, chain_point(pt.body, pt.offset));
-        let ms = chain_measures(jt, jf, P.dir.xyz);
-        if (status == STATUS_VALID && (!ok || ms.singular)) {
+        let pv = point_values(s, p);
+        if (status == STATUS_VALID && (!s.ok || pv.singular)) {
             status = STATUS_SINGULAR;
         }
         let base = (local * P.points + p) * 5u;
-        VALUES[base] = ms.psi_pinv;
-        VALUES[base + 1u] = ms.psi_dyn;
-        VALUES[base + 2u] = ms.psi_f_pinv;
-        VALUES[base + 3u] = ms.psi_f_dyn;
-        VALUES[base + 4u] = ms.s;
+        for (var m = 0u; m < 5u; m++) {
+            VALUES[base + m] = pv.v[m];
+        }
     }
     STATUS[local] = status;
     for (var k = 0u; k < N; k++) {
-        QOUT[local * N + k] = q[k];
+        QOUT[local * N + k] = s.q[k];
+    }
+}
+
+// The reduced mode (crate::gpu::manifold::ManifoldKernel::run_reduced): invocation `lane` takes the samples
+// lane · LANE_SAMPLES + 0 … LANE_SAMPLES − 1 of the chunk, in order, and writes per statistic (point p, measure
+// m) one record of RED_WORDS words at ((lane · points + p) · 5 + m) · RED_WORDS of VALUES, its own (no barrier, no
+// atomic): the least finite value, the offset of its first occurrence among its samples (−1: none), the
+// greatest, the count of finite values and their sum (f32, in sample order). The records are kept in registers
+// (a read-modify-write of storage per sample halved the rate under lavapipe), so the force points are taken one
+// after another and each sample is prepared again for each point: the mode is made for one point (the
+// benchmark's); with P points it costs P times the preparation.
+fn main_reduced(lane: u32) {
+    let first = lane * LANE_SAMPLES;
+    if (first >= P.count) {
+        return;
+    }
+    for (var p = 0u; p < P.points; p++) {
+        var mn: array<f32, 5>;
+        var arg: array<f32, 5>;
+        var mx: array<f32, 5>;
+        var cnt: array<f32, 5>;
+        var sum: array<f32, 5>;
+        for (var m = 0u; m < 5u; m++) {
+            arg[m] = -1.0;
+        }
+        for (var k = 0u; k < LANE_SAMPLES; k++) {
+            if (first + k >= P.count) {
+                break;
+            }
+            let pv = point_values(prepare(P.start + first + k), p);
+            for (var m = 0u; m < 5u; m++) {
+                let x = pv.v[m];
+                let has = abs(x) <= 3.4028235e38;
+                let lower = has && (cnt[m] == 0.0 || x < mn[m]);
+                mn[m] = select(mn[m], x, lower);
+                arg[m] = select(arg[m], f32(k), lower);
+                mx[m] = select(mx[m], x, has && (cnt[m] == 0.0 || x > mx[m]));
+                cnt[m] += select(0.0, 1.0, has);
+                sum[m] += select(0.0, x, has);
+            }
+        }
+        for (var m = 0u; m < 5u; m++) {
+            let base = ((lane * P.points + p) * 5u + m) * RED_WORDS;
+            VALUES[base] = mn[m];
+            VALUES[base + 1u] = arg[m];
+            VALUES[base + 2u] = mx[m];
+            VALUES[base + 3u] = cnt[m];
+            VALUES[base + 4u] = sum[m];
+        }
     }
 }

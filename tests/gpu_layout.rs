@@ -319,7 +319,7 @@ fn manifold_mirrors_match_naga_layout() {
         "ManifoldParams",
         size_of::<GpuManifoldParams>(),
         align_of::<GpuManifoldParams>(),
-        members!(GpuManifoldParams: start, count, seeds, points, iterations, _pad0, _pad1, _pad2, newton, goal,
+        members!(GpuManifoldParams: start, count, seeds, points, iterations, reduce, _pad1, _pad2, newton, goal,
             goal_rot, dir),
     );
     check(

@@ -1,7 +1,7 @@
 //! `bench sweep --arm ARM`: configurations per second of the spatial kernel (shaders/manifold.wgsl on the spatial
 //! prelude) for the position task, one force point at the origin of the chain's fourth body (`panda_link4` on
 //! the Panda), all five measures and the summary reductions (min with argmin, max and mean of every measure,
-//! on the host); warm-up excluded; median of the repetitions. The configurations are a grid over every joint
+//! on the device: `ManifoldKernel::run_reduced`); warm-up excluded; median of the repetitions. The configurations are a grid over every joint
 //! within its limits (8 values per joint for the first six, 2 for the seventh: 2¹⁹ on the Panda), taken with no
 //! Newton step, so that the work is the measures at given configurations — the work of the peers
 //! (`shared/peers/sweep_pinocchio_panda.py`, `peers/sweep_numpy_panda.py`). Beside it, the full manifold sweep
@@ -15,7 +15,7 @@ use super::{median, timed};
 use crate::cpu::arm::{Arm, Task};
 use crate::cpu::measures::sweep_measures_arm;
 use crate::gpu::chain::urdf_limits;
-use crate::gpu::manifold::ManifoldKernel;
+use crate::gpu::manifold::{host_stats, ManifoldKernel, ManifoldStat};
 use crate::gpu::Gpu;
 use crate::model::chain::{Chain, ChainPoint};
 use crate::spec::manifold::{joint_grid, solved_from_grid, ManifoldEngine, ManifoldSpec};
@@ -110,51 +110,42 @@ pub fn manifold_spec(chain: &Chain) -> ManifoldSpec {
     )
 }
 
-/// The reductions every sweep summary makes: min with its argmin, max and the sum of every measure.
-#[derive(Debug, Clone, Copy, Default)]
-struct Red {
-    min: f32,
-    argmin: u64,
-    max: f32,
-    sum: f64,
-}
-
-fn reduce(reds: &mut [Red], start: u64, values: &[f32]) {
-    let m = MEASURES.len();
-    for (i, v) in values.chunks_exact(m).enumerate() {
-        for (r, &x) in reds.iter_mut().zip(v) {
-            if x.is_finite() {
-                if x < r.min {
-                    r.min = x;
-                    r.argmin = start + i as u64;
-                }
-                r.max = r.max.max(x);
-                r.sum += x as f64;
-            }
-        }
-    }
-}
-
-/// One pass of the kernel over the whole spec, reduced; `unmasked` keeps every sample's measures.
-fn gpu_pass(k: &mut ManifoldKernel, spec: &ManifoldSpec, unmasked: bool) -> anyhow::Result<f64> {
+/// One pass of the kernel over the whole spec with the summary reductions (min with argmin, max, mean of every
+/// measure): `reduced` makes them on the device (`ManifoldKernel::run_reduced`, the benchmark's figure), else on
+/// the host from every sample's output (`run_unmasked` or, with `masked`, `run`: the manifold sweep's figure).
+/// Returns the sum of the measures' sums (kept, so that nothing is optimised away).
+fn gpu_pass(
+    k: &mut ManifoldKernel,
+    spec: &ManifoldSpec,
+    reduced: bool,
+    masked: bool,
+) -> anyhow::Result<f64> {
     let total = spec.samples();
-    let mut reds = [Red {
-        min: f32::INFINITY,
-        max: f32::NEG_INFINITY,
-        ..Red::default()
-    }; 5];
+    let mut stats = vec![ManifoldStat::default(); spec.points.len() * MEASURES.len()];
     let mut start = 0;
     while start < total {
-        let count = (total - start).min(k.max_chunk() as u64) as usize;
-        let c = if unmasked {
-            k.run_unmasked(spec, start, count)?
+        let most = if reduced {
+            k.max_reduced_chunk()
         } else {
-            k.run(spec, start, count)?
+            k.max_chunk()
         };
-        reduce(&mut reds, start, &c.values);
+        let count = (total - start).min(most as u64) as usize;
+        let part = if reduced {
+            k.run_reduced(spec, start, count)?
+        } else {
+            let c = if masked {
+                k.run(spec, start, count)?
+            } else {
+                k.run_unmasked(spec, start, count)?
+            };
+            host_stats(&c.values, start, stats.len())
+        };
+        for (s, p) in stats.iter_mut().zip(&part) {
+            s.merge(p);
+        }
         start += count as u64;
     }
-    Ok(reds.iter().map(|r| r.sum).sum())
+    Ok(stats.iter().map(|r| r.sum).sum())
 }
 
 /// The GPU figures: the measures at the grid's configurations, and the default Panda manifold sweep.
@@ -166,12 +157,12 @@ fn gpu_figure(
 ) -> anyhow::Result<SpatialGpuFigure> {
     let spec = spec(chain);
     let mut k = ManifoldKernel::new(gpu, &spec)?;
-    gpu_pass(&mut k, &spec, true)?; // warm-up
-    let (times, _) = timed(repeat, || gpu_pass(&mut k, &spec, true))?;
+    gpu_pass(&mut k, &spec, true, false)?; // warm-up
+    let (times, _) = timed(repeat, || gpu_pass(&mut k, &spec, true, false))?;
     let configs = spec.samples();
     let mut km = ManifoldKernel::new(gpu, manifold)?;
-    gpu_pass(&mut km, manifold, false)?;
-    let (mtimes, _) = timed(repeat, || gpu_pass(&mut km, manifold, false))?;
+    gpu_pass(&mut km, manifold, false, true)?;
+    let (mtimes, _) = timed(repeat, || gpu_pass(&mut km, manifold, false, true))?;
     Ok(SpatialGpuFigure {
         adapter: gpu.describe(),
         configurations: configs,

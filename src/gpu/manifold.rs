@@ -22,6 +22,12 @@ pub const SHADER: &str = include_str!("../../shaders/manifold.wgsl");
 /// Samples per dispatch.
 pub const CHUNK: usize = 1 << 16;
 
+/// Words of one record of `run_reduced`: min, the offset of its sample (−1: none), max, count, sum (f32 each).
+pub const RED_WORDS: usize = 5;
+
+/// Consecutive samples one invocation reduces in `run_reduced`.
+pub const LANE_SAMPLES: usize = 16;
+
 /// Keep in sync with `struct ManifoldParams` in shaders/manifold.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
@@ -31,7 +37,8 @@ pub struct GpuManifoldParams {
     pub seeds: u32,
     pub points: u32,
     pub iterations: u32,
-    pub _pad0: u32,
+    /// 0: per-sample outputs; 1: the per-workgroup reductions of the measures only (`run_reduced`).
+    pub reduce: u32,
     pub _pad1: u32,
     pub _pad2: u32,
     /// λ², tol_pos, tol_rot, 0.
@@ -67,6 +74,8 @@ pub fn wgsl_constants() -> Vec<super::WgslConst> {
         ("STATUS_NOT_CONVERGED", STATUS_NOT_CONVERGED as u32),
         ("STATUS_OUTSIDE_LIMITS", STATUS_OUTSIDE_LIMITS as u32),
         ("STATUS_SINGULAR", STATUS_SINGULAR as u32),
+        ("RED_WORDS", RED_WORDS as u32),
+        ("LANE_SAMPLES", LANE_SAMPLES as u32),
     ]
 }
 
@@ -156,6 +165,8 @@ pub struct ManifoldKernel<'g> {
     gpu: &'g Gpu,
     pipeline: wgpu::ComputePipeline,
     fixed: Fixed,
+    /// The buffers of `run_reduced`, made at its first call.
+    reduced: Option<Reduced>,
     params: GpuManifoldParams,
     n: usize,
     points: usize,
@@ -174,7 +185,7 @@ fn params_of(spec: &ManifoldSpec) -> GpuManifoldParams {
         seeds: spec.seeds.len() as u32,
         points: spec.points.len() as u32,
         iterations: nw.iterations,
-        _pad0: 0,
+        reduce: 0,
         _pad1: 0,
         _pad2: 0,
         newton: [
@@ -212,12 +223,14 @@ impl<'g> ManifoldKernel<'g> {
         // a free joint's offset + count stays within AXES (built together in `joints`), a solved joint's
         // seed · count + column within SEEDS (seeds × solved values); point bodies are < N (checked above) and
         // p < points = POINTS' length; every sample index written is below `count` ≤ CHUNK, the output buffers'
-        // capacity (checked in `run`).
+        // capacity (checked in `run_unmasked`); in the reduced mode only invocations holding a sample of the chunk
+        // (lane · LANE_SAMPLES < count) write, records below `records(count)`, within its buffer (`run_reduced`).
         let pipeline = unsafe { gpu.trusted_compute_pipeline("manifold", specialise(n, m))? };
         Ok(ManifoldKernel {
             gpu,
             pipeline,
             fixed: fixed_buffers(gpu, spec),
+            reduced: None,
             params: params_of(spec),
             n,
             points: spec.points.len(),
@@ -355,4 +368,195 @@ impl ManifoldKernel<'_> {
             values: read(gpu, &values_back, idx, "manifold measures")?,
         })
     }
+}
+
+/// The buffers of the reduced mode, kept from one chunk to the next: the parameters (rewritten per chunk), one
+/// word for each per-sample output it does not write, the records and their readback twin, and the bind group.
+struct Reduced {
+    params: wgpu::Buffer,
+    values: wgpu::Buffer,
+    back: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+}
+
+/// The reductions of one statistic (force point, measure) over samples: the least finite value with the index of
+/// its first occurrence, the greatest, their count and sum.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ManifoldStat {
+    pub min: f32,
+    pub argmin: Option<u64>,
+    pub max: f32,
+    pub count: u64,
+    pub sum: f64,
+}
+
+impl Default for ManifoldStat {
+    fn default() -> Self {
+        ManifoldStat {
+            min: f32::INFINITY,
+            argmin: None,
+            max: f32::NEG_INFINITY,
+            count: 0,
+            sum: 0.0,
+        }
+    }
+}
+
+impl ManifoldStat {
+    /// Folds a finite value of sample `i`, in sample order.
+    pub fn add(&mut self, i: u64, v: f32) {
+        self.merge(&ManifoldStat {
+            min: v,
+            argmin: Some(i),
+            max: v,
+            count: 1,
+            sum: v as f64,
+        });
+    }
+
+    /// Folds the statistic of later samples (ties of the minimum keep the earlier index).
+    pub fn merge(&mut self, o: &ManifoldStat) {
+        if o.count == 0 {
+            return;
+        }
+        if self.count == 0 || o.min < self.min {
+            self.min = o.min;
+            self.argmin = o.argmin;
+        }
+        self.max = self.max.max(o.max);
+        self.count += o.count;
+        self.sum += o.sum;
+    }
+}
+
+impl ManifoldKernel<'_> {
+    /// Makes the buffers of the reduced mode, once.
+    fn ensure_reduced(&mut self) -> anyhow::Result<()> {
+        if self.reduced.is_none() {
+            let gpu = self.gpu;
+            let dev = &gpu.device;
+            let params = dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("manifold params (reduced)"),
+                size: std::mem::size_of::<GpuManifoldParams>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let bytes = (self.records(self.max_reduced_chunk()) * RED_WORDS * 4) as u64;
+            let (values, back) = output(gpu, "manifold reductions", bytes);
+            // STATUS and QOUT are bound but not written in this mode
+            let (status, _) = output(gpu, "manifold status (unused)", 4);
+            let (q, _) = output(gpu, "manifold q (unused)", 4 * self.n as u64);
+            let f = &self.fixed;
+            let layout = self.pipeline.get_bind_group_layout(0);
+            let bind = gpu.bind_buffers(
+                "manifold (reduced)",
+                &layout,
+                &[
+                    &params, &f.chain, &f.joints, &f.axes, &f.seeds, &f.points, &status, &q,
+                    &values,
+                ],
+            )?;
+            self.reduced = Some(Reduced {
+                params,
+                values,
+                back,
+                bind,
+            });
+        }
+        Ok(())
+    }
+
+    /// The records of a chunk of `count` samples: one per invocation (LANE_SAMPLES samples) and statistic.
+    fn records(&self, count: usize) -> usize {
+        count.div_ceil(LANE_SAMPLES) * self.points * MEASURES.len()
+    }
+
+    /// The most samples one `run_reduced` call takes: CHUNK invocations of LANE_SAMPLES samples for one force
+    /// point, fewer for more points, so that the records stay within CHUNK · 5 of RED_WORDS words (6.5 MB); a
+    /// multiple of LANE_SAMPLES.
+    pub fn max_reduced_chunk(&self) -> usize {
+        (CHUNK / self.points).max(1) * LANE_SAMPLES
+    }
+
+    /// The reductions of [`ManifoldKernel::run_unmasked`]'s measures over samples `start .. start + count` (at
+    /// most [`ManifoldKernel::max_reduced_chunk`]), made on the device (the kernel's `main_reduced`: per
+    /// invocation of LANE_SAMPLES consecutive samples and statistic, min with its first sample, max, count and
+    /// f32 sum of the finite values), folded here in sample order: `stats[p · 5 + m]` for force point p and
+    /// measure m. The host reads 20 bytes per statistic and LANE_SAMPLES samples, and each dispatch has as many
+    /// invocations as a per-sample one of CHUNK samples.
+    pub fn run_reduced(
+        &mut self,
+        spec: &ManifoldSpec,
+        start: u64,
+        count: usize,
+    ) -> anyhow::Result<Vec<ManifoldStat>> {
+        let most = self.max_reduced_chunk();
+        if count == 0 || count > most || start + count as u64 > spec.samples() {
+            bail!(
+                "samples {start} + {count} of {}: at most {most} per reduced call, within the sweep",
+                spec.samples()
+            );
+        }
+        let mut params = self.params;
+        params.start = start as u32;
+        params.count = count as u32;
+        params.reduce = 1;
+        let records = self.records(count);
+        self.ensure_reduced()?;
+        let gpu = self.gpu;
+        let r = self.reduced.as_ref().expect("made by ensure_reduced");
+        gpu.queue
+            .write_buffer(&r.params, 0, bytemuck::bytes_of(&params));
+        let bytes = (records * RED_WORDS * 4) as u64;
+        let lanes = count.div_ceil(LANE_SAMPLES) as u32;
+        let mut enc = gpu.dispatch("manifold (reduced)", &self.pipeline, &r.bind, lanes);
+        enc.copy_buffer_to_buffer(&r.values, 0, &r.back, 0, bytes);
+        let idx = gpu.queue.submit([enc.finish()]);
+        let slice = r.back.slice(..bytes);
+        gpu.map_read(&slice, idx, "manifold reductions")?;
+        let words: Vec<f32> = {
+            let view = slice
+                .get_mapped_range()
+                .context("reading the manifold reductions")?;
+            bytemuck::cast_slice::<u8, f32>(&view).to_vec()
+        };
+        r.back.unmap();
+        Ok(fold_records(&words, start, self.points * MEASURES.len()))
+    }
+}
+
+/// The statistics of a chunk's per-sample measures (`stats` per sample: `ManifoldChunk::values`), folded on the
+/// host: the CPU twin of `run_reduced` (tests/manifold_reductions_match_the_host.rs).
+pub fn host_stats(values: &[f32], start: u64, stats: usize) -> Vec<ManifoldStat> {
+    let mut out = vec![ManifoldStat::default(); stats];
+    for (i, v) in values.chunks_exact(stats).enumerate() {
+        for (r, &x) in out.iter_mut().zip(v) {
+            if x.is_finite() {
+                r.add(start + i as u64, x);
+            }
+        }
+    }
+    out
+}
+
+/// Folds the kernel's records (per invocation, `stats` statistics of RED_WORDS words) of a chunk from `start`.
+fn fold_records(words: &[f32], start: u64, stats: usize) -> Vec<ManifoldStat> {
+    let mut out = vec![ManifoldStat::default(); stats];
+    let lane = LANE_SAMPLES as u64;
+    for (g, group) in words.chunks_exact(stats * RED_WORDS).enumerate() {
+        for (s, rec) in group.chunks_exact(RED_WORDS).enumerate() {
+            let count = rec[3] as u64;
+            if count == 0 {
+                continue;
+            }
+            out[s].merge(&ManifoldStat {
+                min: rec[0],
+                argmin: Some(start + g as u64 * lane + rec[1] as u64),
+                max: rec[2],
+                count,
+                sum: rec[4] as f64,
+            });
+        }
+    }
+    out
 }
