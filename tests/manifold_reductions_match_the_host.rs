@@ -12,7 +12,7 @@ use std::sync::OnceLock;
 
 use common::chains::panda;
 use forcesweep::bench::spatial::{manifold_spec, spec};
-use forcesweep::gpu::manifold::{host_stats, ManifoldKernel, CHUNK, LANE_SAMPLES};
+use forcesweep::gpu::manifold::{host_stats, lane_samples, ManifoldKernel, CHUNK};
 use forcesweep::gpu::Gpu;
 use forcesweep::model::chain::ChainPoint;
 use forcesweep::spec::manifold::ManifoldSpec;
@@ -43,8 +43,9 @@ fn compare(spec: &ManifoldSpec, start: u64, count: usize) -> u64 {
         assert_eq!(d.argmin, h.argmin, "{what}: argmin");
         assert_eq!(d.min.to_bits(), h.min.to_bits(), "{what}: min");
         assert_eq!(d.max.to_bits(), h.max.to_bits(), "{what}: max");
-        // every value is a norm (≥ 0): each f32 partial of LANE_SAMPLES values is within 16 u of its exact sum
-        let tol = LANE_SAMPLES as f64 * U * h.sum;
+        // every value is a norm (≥ 0): each invocation's f32 partial of its samples is within (samples) u of its
+        // exact sum
+        let tol = lane_samples(gpu()) as f64 * U * h.sum;
         assert!(
             (d.sum - h.sum).abs() <= tol,
             "{what}: sum {} against {} (tolerance {tol:e})",

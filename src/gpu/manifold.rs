@@ -25,8 +25,18 @@ pub const CHUNK: usize = 1 << 16;
 /// Words of one record of `run_reduced`: min, the offset of its sample (−1: none), max, count, sum (f32 each).
 pub const RED_WORDS: usize = 5;
 
-/// Consecutive samples one invocation reduces in `run_reduced`.
-pub const LANE_SAMPLES: usize = 16;
+/// Consecutive samples one invocation reduces in `run_reduced` (LANE_SAMPLES in the kernel), by adapter: on a CPU
+/// adapter 256, on a GPU 16. Under lavapipe the rate of `bench sweep --arm panda` grew with it — medians of six
+/// alternating rounds 3.1 M/s at 16, 3.9 at 64, 4.6 at 256, and about the same at 1024 and 4096 —, while a GPU
+/// needs the invocations: a dispatch has CHUNK of them for one force point whatever the value, but a sweep of S
+/// samples has only S / LANE_SAMPLES in all.
+pub fn lane_samples(gpu: &Gpu) -> usize {
+    if gpu.adapter.device_type == "Cpu" {
+        256
+    } else {
+        16
+    }
+}
 
 /// Keep in sync with `struct ManifoldParams` in shaders/manifold.wgsl.
 #[repr(C)]
@@ -67,21 +77,22 @@ pub struct GpuManifoldPoint {
     pub body: u32,
 }
 
-/// The constants the kernel shares with the host.
-pub fn wgsl_constants() -> Vec<super::WgslConst> {
+/// The constants the kernel shares with the host, for `lanes` samples per invocation of the reduced mode.
+pub fn wgsl_constants(lanes: usize) -> Vec<super::WgslConst> {
     vec![
         ("STATUS_VALID", STATUS_VALID as u32),
         ("STATUS_NOT_CONVERGED", STATUS_NOT_CONVERGED as u32),
         ("STATUS_OUTSIDE_LIMITS", STATUS_OUTSIDE_LIMITS as u32),
         ("STATUS_SINGULAR", STATUS_SINGULAR as u32),
         ("RED_WORDS", RED_WORDS as u32),
-        ("LANE_SAMPLES", LANE_SAMPLES as u32),
+        ("LANE_SAMPLES", lanes as u32),
     ]
 }
 
-/// The specialised shader text for an n-joint chain with an m-dimensional task.
-pub fn specialise(n: usize, m: usize) -> String {
-    chain_kernel_source(SHADER, n, m, &wgsl_constants())
+/// The specialised shader text for an n-joint chain with an m-dimensional task, `lanes` samples per invocation
+/// of the reduced mode ([`lane_samples`]).
+pub fn specialise(n: usize, m: usize, lanes: usize) -> String {
+    chain_kernel_source(SHADER, n, m, &wgsl_constants(lanes))
 }
 
 /// Per joint, its role in the coverage; and the free axes' values, concatenated.
@@ -170,6 +181,8 @@ pub struct ManifoldKernel<'g> {
     params: GpuManifoldParams,
     n: usize,
     points: usize,
+    /// Samples per invocation of the reduced mode ([`lane_samples`]).
+    lanes: usize,
 }
 
 fn params_of(spec: &ManifoldSpec) -> GpuManifoldParams {
@@ -225,7 +238,9 @@ impl<'g> ManifoldKernel<'g> {
         // p < points = POINTS' length; every sample index written is below `count` ≤ CHUNK, the output buffers'
         // capacity (checked in `run_unmasked`); in the reduced mode only invocations holding a sample of the chunk
         // (lane · LANE_SAMPLES < count) write, records below `records(count)`, within its buffer (`run_reduced`).
-        let pipeline = unsafe { gpu.trusted_compute_pipeline("manifold", specialise(n, m))? };
+        let lanes = lane_samples(gpu);
+        let pipeline =
+            unsafe { gpu.trusted_compute_pipeline("manifold", specialise(n, m, lanes))? };
         Ok(ManifoldKernel {
             gpu,
             pipeline,
@@ -234,6 +249,7 @@ impl<'g> ManifoldKernel<'g> {
             params: params_of(spec),
             n,
             points: spec.points.len(),
+            lanes,
         })
     }
 }
@@ -466,23 +482,23 @@ impl ManifoldKernel<'_> {
         Ok(())
     }
 
-    /// The records of a chunk of `count` samples: one per invocation (LANE_SAMPLES samples) and statistic.
+    /// The records of a chunk of `count` samples: one per invocation and statistic.
     fn records(&self, count: usize) -> usize {
-        count.div_ceil(LANE_SAMPLES) * self.points * MEASURES.len()
+        count.div_ceil(self.lanes) * self.points * MEASURES.len()
     }
 
-    /// The most samples one `run_reduced` call takes: CHUNK invocations of LANE_SAMPLES samples for one force
-    /// point, fewer for more points, so that the records stay within CHUNK · 5 of RED_WORDS words (6.5 MB); a
-    /// multiple of LANE_SAMPLES.
+    /// The most samples one `run_reduced` call takes: CHUNK invocations of [`lane_samples`] samples for one
+    /// force point, fewer for more points, so that the records stay within CHUNK · 5 of RED_WORDS words (6.5 MB);
+    /// a multiple of the lane samples.
     pub fn max_reduced_chunk(&self) -> usize {
-        (CHUNK / self.points).max(1) * LANE_SAMPLES
+        (CHUNK / self.points).max(1) * self.lanes
     }
 
     /// The reductions of [`ManifoldKernel::run_unmasked`]'s measures over samples `start .. start + count` (at
     /// most [`ManifoldKernel::max_reduced_chunk`]), made on the device (the kernel's `main_reduced`: per
-    /// invocation of LANE_SAMPLES consecutive samples and statistic, min with its first sample, max, count and
-    /// f32 sum of the finite values), folded here in sample order: `stats[p · 5 + m]` for force point p and
-    /// measure m. The host reads 20 bytes per statistic and LANE_SAMPLES samples, and each dispatch has as many
+    /// invocation of [`lane_samples`] consecutive samples and statistic, min with its first sample, max, count
+    /// and f32 sum of the finite values), folded here in sample order: `stats[p · 5 + m]` for force point p and
+    /// measure m. The host reads 20 bytes per statistic and invocation, and each dispatch has as many
     /// invocations as a per-sample one of CHUNK samples.
     pub fn run_reduced(
         &mut self,
@@ -508,7 +524,7 @@ impl ManifoldKernel<'_> {
         gpu.queue
             .write_buffer(&r.params, 0, bytemuck::bytes_of(&params));
         let bytes = (records * RED_WORDS * 4) as u64;
-        let lanes = count.div_ceil(LANE_SAMPLES) as u32;
+        let lanes = count.div_ceil(self.lanes) as u32;
         let mut enc = gpu.dispatch("manifold (reduced)", &self.pipeline, &r.bind, lanes);
         enc.copy_buffer_to_buffer(&r.values, 0, &r.back, 0, bytes);
         let idx = gpu.queue.submit([enc.finish()]);
@@ -521,7 +537,12 @@ impl ManifoldKernel<'_> {
             bytemuck::cast_slice::<u8, f32>(&view).to_vec()
         };
         r.back.unmap();
-        Ok(fold_records(&words, start, self.points * MEASURES.len()))
+        Ok(fold_records(
+            &words,
+            start,
+            self.points * MEASURES.len(),
+            self.lanes,
+        ))
     }
 }
 
@@ -539,10 +560,11 @@ pub fn host_stats(values: &[f32], start: u64, stats: usize) -> Vec<ManifoldStat>
     out
 }
 
-/// Folds the kernel's records (per invocation, `stats` statistics of RED_WORDS words) of a chunk from `start`.
-fn fold_records(words: &[f32], start: u64, stats: usize) -> Vec<ManifoldStat> {
+/// Folds the kernel's records (per invocation of `lanes` samples, `stats` statistics of RED_WORDS words) of a
+/// chunk from `start`.
+fn fold_records(words: &[f32], start: u64, stats: usize, lanes: usize) -> Vec<ManifoldStat> {
     let mut out = vec![ManifoldStat::default(); stats];
-    let lane = LANE_SAMPLES as u64;
+    let lane = lanes as u64;
     for (g, group) in words.chunks_exact(stats * RED_WORDS).enumerate() {
         for (s, rec) in group.chunks_exact(RED_WORDS).enumerate() {
             let count = rec[3] as u64;
