@@ -57,10 +57,10 @@ pub struct SpatialCpuFigure {
 
 /// Counted in shaders/chain.wgsl and shaders/manifold.wgsl for n = 7, m = 3, one point, as the kernel runs them
 /// (masked loops counted in full; README, "Benchmark"): kinematics 1.1·10³ (and 7 sine–cosine pairs), CRBA
-/// 2.9·10³, the Cholesky factor 0.7·10³, the tip, the force point and their columns 0.3·10³, the measures 2.8·10³
-/// (six forward substitutions 0.6, the Gram products 0.5, the 3×3 factors and solves 0.4, three σ_max by Jacobi
-/// 1.3); besides about 60 square roots and 60 divisions.
-pub const FLOPS_PER_CONFIG_PANDA: f64 = 7.8e3;
+/// 2.1·10³, the Cholesky factor 0.7·10³, the tip, the force point and their columns 0.3·10³, the measures 2.5·10³
+/// (six forward substitutions 0.6, the Gram products 0.5, the 3×3 factors and solves 0.4, three σ_max in closed
+/// form 1.0, with 3 arc cosines and 6 cosines); besides about 30 square roots and 40 divisions.
+pub const FLOPS_PER_CONFIG_PANDA: f64 = 6.7e3;
 
 /// The benchmark's configurations of `chain`: every joint free on a grid over its limits (8 values, 2 for the
 /// last), no Newton step, A_F at the origin of body 3 (of the last body on shorter chains).

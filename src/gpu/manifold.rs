@@ -27,7 +27,7 @@ pub const RED_WORDS: usize = 5;
 
 /// Consecutive samples one invocation reduces in `run_reduced` (LANE_SAMPLES in the kernel), by adapter: on a CPU
 /// adapter 256, on a GPU 16. Under lavapipe the rate of `bench sweep --arm panda` grew with it — medians of six
-/// alternating rounds 3.1 M/s at 16, 3.9 at 64, 4.6 at 256, and about the same at 1024 and 4096 —, while a GPU
+/// alternating rounds 3.1 M/s at 16, 3.9 at 64, 4.6 at 256; 4.8 at 1024 and 4.0 at 4096 in four —, while a GPU
 /// needs the invocations: a dispatch has CHUNK of them for one force point whatever the value, but a sweep of S
 /// samples has only S / LANE_SAMPLES in all.
 pub fn lane_samples(gpu: &Gpu) -> usize {
