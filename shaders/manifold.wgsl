@@ -9,7 +9,7 @@
 // host reads RED_WORDS words per statistic and LANE_SAMPLES samples instead of N + 1 + 5·points words per sample.
 //
 // The host prepends the generated constants (N, M, WG, MAX_LINKS, CHAIN_HEADER, CHAIN_STRIDE, STATUS_*, RED_WORDS,
-// LANE_SAMPLES: see
+// LANE_SAMPLES, NEWTON: see
 // src/gpu/manifold.rs) and shaders/chain.wgsl. Keep the structs in sync with src/gpu/manifold.rs
 // (GpuManifoldParams, GpuManifoldJoint, GpuManifoldPoint); tests/gpu_layout.rs checks them against naga.
 
@@ -164,9 +164,14 @@ struct Sample {
 
 fn prepare(i: u32) -> Sample {
     var q = start(i);
-    for (var it = 0u; it < P.iterations; it++) {
-        chain_frames(q);
-        q = newton_step(q);
+    // NEWTON = 0 (a spec with no Newton step: given configurations) compiles the loop out; left in, even with no
+    // iteration, it cost 20 % of the benchmark's time under lavapipe (the frames' arrays, written in a run-time
+    // loop, presumably no longer kept in registers)
+    if (NEWTON == 1u) {
+        for (var it = 0u; it < P.iterations; it++) {
+            chain_frames(q);
+            q = newton_step(q);
+        }
     }
     chain_frames(q);
     var status = STATUS_VALID;

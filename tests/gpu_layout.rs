@@ -311,7 +311,7 @@ fn manifold_mirrors_match_naga_layout() {
         ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
     }
     let module =
-        naga::front::wgsl::parse_str(&specialise(7, 3, 256)).expect("manifold.wgsl parses");
+        naga::front::wgsl::parse_str(&specialise(7, 3, 256, true)).expect("manifold.wgsl parses");
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).expect("layout");
     check(
@@ -341,8 +341,8 @@ fn manifold_mirrors_match_naga_layout() {
     );
     for n in 1..=MAX_LINKS {
         for m in [3, 6] {
-            let lanes = if n % 2 == 0 { 256 } else { 16 };
-            let module = naga::front::wgsl::parse_str(&specialise(n, m, lanes))
+            let (lanes, newton) = if n % 2 == 0 { (256, true) } else { (16, false) };
+            let module = naga::front::wgsl::parse_str(&specialise(n, m, lanes, newton))
                 .unwrap_or_else(|e| panic!("manifold n = {n}, m = {m}: {e}"));
             naga::valid::Validator::new(
                 naga::valid::ValidationFlags::all(),

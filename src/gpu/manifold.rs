@@ -77,8 +77,10 @@ pub struct GpuManifoldPoint {
     pub body: u32,
 }
 
-/// The constants the kernel shares with the host, for `lanes` samples per invocation of the reduced mode.
-pub fn wgsl_constants(lanes: usize) -> Vec<super::WgslConst> {
+/// The constants the kernel shares with the host, for `lanes` samples per invocation of the reduced mode and, with
+/// `newton`, Newton's method compiled in (NEWTON = 1; 0 for a spec with no Newton step, whose samples are given
+/// configurations: the benchmark's grid and the validation's).
+pub fn wgsl_constants(lanes: usize, newton: bool) -> Vec<super::WgslConst> {
     vec![
         ("STATUS_VALID", STATUS_VALID as u32),
         ("STATUS_NOT_CONVERGED", STATUS_NOT_CONVERGED as u32),
@@ -86,13 +88,14 @@ pub fn wgsl_constants(lanes: usize) -> Vec<super::WgslConst> {
         ("STATUS_SINGULAR", STATUS_SINGULAR as u32),
         ("RED_WORDS", RED_WORDS as u32),
         ("LANE_SAMPLES", lanes as u32),
+        ("NEWTON", newton as u32),
     ]
 }
 
 /// The specialised shader text for an n-joint chain with an m-dimensional task, `lanes` samples per invocation
-/// of the reduced mode ([`lane_samples`]).
-pub fn specialise(n: usize, m: usize, lanes: usize) -> String {
-    chain_kernel_source(SHADER, n, m, &wgsl_constants(lanes))
+/// of the reduced mode ([`lane_samples`]), with or without Newton's method ([`wgsl_constants`]).
+pub fn specialise(n: usize, m: usize, lanes: usize, newton: bool) -> String {
+    chain_kernel_source(SHADER, n, m, &wgsl_constants(lanes, newton))
 }
 
 /// Per joint, its role in the coverage; and the free axes' values, concatenated.
@@ -239,8 +242,11 @@ impl<'g> ManifoldKernel<'g> {
         // capacity (checked in `run_unmasked`); in the reduced mode only invocations holding a sample of the chunk
         // (lane · LANE_SAMPLES < count) write, records below `records(count)`, within its buffer (`run_reduced`).
         let lanes = lane_samples(gpu);
-        let pipeline =
-            unsafe { gpu.trusted_compute_pipeline("manifold", specialise(n, m, lanes))? };
+        // the parameters' iteration count comes from the same spec (`params_of`), so a kernel without Newton's
+        // method is only ever run with none
+        let newton = spec.newton.iterations > 0;
+        let source = specialise(n, m, lanes, newton);
+        let pipeline = unsafe { gpu.trusted_compute_pipeline("manifold", source)? };
         Ok(ManifoldKernel {
             gpu,
             pipeline,
