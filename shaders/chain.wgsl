@@ -387,7 +387,9 @@ fn eig_extremes3(b: Sym3) -> vec2<f32> {
     let p2 = (dot(dq, dq) + 2.0 * dot(o, o)) * (1.0 / 6.0);
     let p = sqrt(p2);
     let det = dq.x * (dq.y * dq.z - o.z * o.z) - o.x * (o.x * dq.z - o.z * o.y) + o.y * (o.x * o.z - dq.y * o.y);
-    let r = clamp(select(det / (2.0 * p2 * p), 0.0, p2 == 0.0), -1.0, 1.0);
+    // p² < 10⁻²⁰ (B's trace is at least 1 after sigma_max3's scaling): the eigenvalues agree to 10⁻¹⁰ and any φ
+    // will do, while 2p²p could underflow to 0 and make r NaN (what clamp then returns is up to the driver)
+    let r = clamp(select(det / (2.0 * p2 * p), 0.0, p2 < 1e-20), -1.0, 1.0);
     let phi = acos(r) * (1.0 / 3.0);
     return vec2<f32>(q + 2.0 * p * cos(phi), q + 2.0 * p * cos(phi + 2.0943951));
 }
@@ -414,19 +416,22 @@ fn compressed_max(a: mat3x3<f32>, w: vec3<f32>) -> f32 {
 }
 
 // σ_max of a 3×3 matrix (crate::cpu::measures::sigma_max on the f64 path, nalgebra's SVD): √λ_max(AᵀA), in closed
-// form and refined. A is scaled by its largest entry (no overflow or underflow in the cubic), λ₁ and λ₃ of B = AᵀA
+// form and refined. A is scaled by its largest entry, so that B = AᵀA has entries at most 3 and a trace at least 1
+// (a matrix whose entries are all subnormal gives 0, within 10⁻³⁸ of its σ_max), λ₁ and λ₃ of B
 // come from eig_extremes3, and λ_max is the larger of two Rayleigh–Ritz values, each a lower bound of λ_max
 // (Courant–Fischer; Cauchy's interlacing for the compression) and exact to second order in the error of the
 // vector it uses: ‖A v‖²/‖v‖² for v the null vector of B − λ₁ I, accurate where λ₁ stands apart from λ₂; and
 // the compression of B orthogonal to the null vector of B − λ₃ I, accurate where λ₁ and λ₂ meet — the case of a
 // minimum of s, where the largest singular value is typically double. Where both vectors vanish (all three
 // eigenvalues equal) λ₁ of the cubic is exact. tests/gpu_chain_stages.rs holds it within 32 u of the SVD on
-// random matrices and on spectra with a double, a triple, a zero and a nearly double largest value, at scales
-// 10⁻¹⁵ … 10¹⁵. Costs about a third of five sweeps of cyclic Jacobi on lavapipe.
+// random matrices, on spectra with a double, a triple, a zero and a nearly double largest value at scales
+// 10⁻³⁵ … 10³⁵, and on signed permutations with one entry perturbed by 10⁻¹⁴ … 10⁻²⁵ (equal diagonals of B, the
+// case of the p² guard). In the benchmark's kernel under lavapipe the three σ_max cost about 7 % of the time (a
+// stand-in returning a constant ran that much faster), where five sweeps of cyclic Jacobi took about a third.
 fn sigma_max3(a_in: mat3x3<f32>) -> f32 {
     let c = max(max(abs(a_in[0]), abs(a_in[1])), abs(a_in[2]));
     let mx = max(c.x, max(c.y, c.z));
-    let a = a_in * select(1.0 / mx, 0.0, mx == 0.0);
+    let a = a_in * select(1.0 / mx, 0.0, mx < 1.17549435e-38);
     let m = transpose(a) * a;
     let b = Sym3(vec3<f32>(m[0][0], m[1][1], m[2][2]), vec3<f32>(m[1][0], m[2][0], m[2][1]));
     let l = eig_extremes3(b);

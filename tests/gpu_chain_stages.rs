@@ -373,8 +373,8 @@ fn random_rotation(r: &mut impl Rng) -> DMat3 {
 
 /// σ_max3 on the spectra where a closed form is weakest, against nalgebra's SVD of the same f32 matrix, within the
 /// stage tests' 32 u: U diag(σ) Vᵀ with a double largest value (the typical case at a minimum of s), a nearly
-/// double one (relative gaps 10⁻⁹ … 10⁻¹), a triple one and nearly so, rank one and two, at scales 10⁻¹⁵ … 10¹⁵,
-/// and the zero matrix (exactly 0).
+/// double one (relative gaps 10⁻⁹ … 10⁻¹), a triple one and nearly so, rank one and two, at scales 10⁻³⁵ … 10³⁵;
+/// signed permutations with one entry perturbed by ±10⁻¹⁴ … 10⁻²⁵; and the zero matrix (exactly 0).
 fn sigma_max3_holds_on_degenerate_spectra() {
     let chain = rounded(&panda());
     let kernel = ChainStageKernel::new(gpu(), &chain, 3, &urdf_limits(&chain))
@@ -390,13 +390,34 @@ fn sigma_max3_holds_on_degenerate_spectra() {
     }
     let mut cases = Vec::new();
     for s in &spectra {
-        for scale in [1e-15, 1e-5, 1.0, 1e5, 1e15] {
+        for scale in [1e-35, 1e-15, 1e-5, 1.0, 1e5, 1e15, 1e35] {
             for _ in 0..8 {
                 let d = DMat3::from_diagonal(DVec3::from_array(*s) * scale);
                 let m = rm(random_rotation(&mut r) * d * random_rotation(&mut r).transpose());
                 cases.push(m);
             }
         }
+    }
+    // signed permutations with one entry perturbed: B = AᵀA has equal diagonal entries and tiny off-diagonal ones,
+    // where the cubic's denominator 2p²p underflows and r = 0/0 without eig_extremes3's guard (lavapipe's clamp
+    // turns that NaN into a number and passed without the guard too; SPIR-V leaves it undefined)
+    for k in 0..96 {
+        let perm = [
+            [0, 1, 2],
+            [0, 2, 1],
+            [1, 0, 2],
+            [1, 2, 0],
+            [2, 0, 1],
+            [2, 1, 0],
+        ][k % 6];
+        let mut cols = [DVec3::ZERO; 3];
+        for (c, &row) in perm.iter().enumerate() {
+            cols[c][row] = if (k / 6 + c) % 2 == 0 { 1.0 } else { -1.0 };
+        }
+        let tiny = 10f64.powi(-14 - (k as i32 % 12));
+        cols[(k / 3) % 3][(perm[(k / 3) % 3] + 1 + k % 2) % 3] =
+            if k % 4 < 2 { tiny } else { -tiny };
+        cases.push(rm(DMat3::from_cols(cols[0], cols[1], cols[2])));
     }
     let template = &self::cases(&chain, 12, 1)[0];
     let inputs: Vec<GpuChainStageIn> = cases

@@ -28,8 +28,9 @@ pub const RED_WORDS: usize = 5;
 /// Consecutive samples one invocation reduces in `run_reduced` (LANE_SAMPLES in the kernel), by adapter: on a CPU
 /// adapter 256, on a GPU 16. Under lavapipe the rate of `bench sweep --arm panda` grew with it — medians of six
 /// alternating rounds 3.1 M/s at 16, 3.9 at 64, 4.6 at 256; 4.8 at 1024 and 4.0 at 4096 in four —, while a GPU
-/// needs the invocations: a dispatch has CHUNK of them for one force point whatever the value, but a sweep of S
-/// samples has only S / LANE_SAMPLES in all.
+/// needs the invocations: a full dispatch has CHUNK of them for one force point whatever the value, but a sweep of
+/// S samples has only S / LANE_SAMPLES in all (32768 for the benchmark's 2¹⁹ on a GPU). The GPU value is chosen by
+/// that reasoning, not measured: no GPU was at hand.
 pub fn lane_samples(gpu: &Gpu) -> usize {
     if gpu.adapter.device_type == "Cpu" {
         256
@@ -47,7 +48,7 @@ pub struct GpuManifoldParams {
     pub seeds: u32,
     pub points: u32,
     pub iterations: u32,
-    /// 0: per-sample outputs; 1: the per-workgroup reductions of the measures only (`run_reduced`).
+    /// 0: per-sample outputs; 1: the reductions of the measures only, per invocation (`run_reduced`).
     pub reduce: u32,
     pub _pad1: u32,
     pub _pad2: u32,
