@@ -4,7 +4,8 @@
 //! maximum, the same count of finite values, and the sum to the f32 rounding of the invocations' partial sums; on
 //! the benchmark's Panda grid (a full chunk, a chunk that ends inside a workgroup, the last chunk of the grid) and
 //! on the Panda's manifold sweep with three force points (Newton's method, many samples off the manifold, +∞
-//! where a Gram matrix is singular).
+//! where a Gram matrix is singular). Min and max are compared to the bit: both entry points run the same WGSL
+//! functions of one module, so a driver would have to compile the two call sites differently to break it.
 
 mod common;
 
