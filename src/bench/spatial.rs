@@ -1,10 +1,11 @@
 //! `bench sweep --arm ARM`: configurations per second of the spatial kernel (shaders/manifold.wgsl on the spatial
 //! prelude) for the position task, one force point at the origin of the chain's fourth body (`panda_link4` on
 //! the Panda), all five measures and the summary reductions (min with argmin, max and mean of every measure,
-//! on the device: `ManifoldKernel::run_reduced`); warm-up excluded; median of the repetitions. The configurations are a grid over every joint
-//! within its limits (8 values per joint for the first six, 2 for the seventh: 2¹⁹ on the Panda), taken with no
-//! Newton step, so that the work is the measures at given configurations — the work of the peers
-//! (`shared/peers/sweep_pinocchio_panda.py`, `peers/sweep_numpy_panda.py`). Beside it, the full manifold sweep
+//! on the device: `ManifoldKernel::run_reduced`); warm-up excluded; median of the repetitions. The
+//! configurations are a grid over every joint within its limits (8 values per joint for the first six, 2 for the
+//! seventh: 2¹⁹ on the Panda), taken with no Newton step, so that the work is the measures at given
+//! configurations — the work of the peers (`shared/peers/sweep_pinocchio_panda.py`, `peers/sweep_numpy_panda.py`).
+//! Beside it, the full manifold sweep
 //! (40 Newton steps per sample, then the measures) in samples per second, and the f64 twin of the measures
 //! (`crate::cpu::measures::sweep_measures_arm`, rayon) on a smaller set.
 
@@ -111,34 +112,25 @@ pub fn manifold_spec(chain: &Chain) -> ManifoldSpec {
 }
 
 /// One pass of the kernel over the whole spec with the summary reductions (min with argmin, max, mean of every
-/// measure): `reduced` makes them on the device (`ManifoldKernel::run_reduced`, the benchmark's figure), else on
-/// the host from every sample's output (`run_unmasked` or, with `masked`, `run`: the manifold sweep's figure).
-/// Returns the sum of the measures' sums (kept, so that nothing is optimised away).
-fn gpu_pass(
-    k: &mut ManifoldKernel,
-    spec: &ManifoldSpec,
-    reduced: bool,
-    masked: bool,
-) -> anyhow::Result<f64> {
+/// measure): `on_device` makes them on the device (`ManifoldKernel::run_reduced`, every sample's measures: the
+/// benchmark's figure), else on the host from the samples in 𝒜 read back (`ManifoldEngine::run`, as a manifold
+/// sweep does: the Newton figure). Returns the sum of the measures' sums (kept, so that nothing is optimised
+/// away).
+fn gpu_pass(k: &mut ManifoldKernel, spec: &ManifoldSpec, on_device: bool) -> anyhow::Result<f64> {
     let total = spec.samples();
     let mut stats = vec![ManifoldStat::default(); spec.points.len() * MEASURES.len()];
     let mut start = 0;
     while start < total {
-        let most = if reduced {
+        let most = if on_device {
             k.max_reduced_chunk()
         } else {
             k.max_chunk()
         };
         let count = (total - start).min(most as u64) as usize;
-        let part = if reduced {
+        let part = if on_device {
             k.run_reduced(spec, start, count)?
         } else {
-            let c = if masked {
-                k.run(spec, start, count)?
-            } else {
-                k.run_unmasked(spec, start, count)?
-            };
-            host_stats(&c.values, start, stats.len())
+            host_stats(&k.run(spec, start, count)?.values, start, stats.len())
         };
         for (s, p) in stats.iter_mut().zip(&part) {
             s.merge(p);
@@ -157,12 +149,12 @@ fn gpu_figure(
 ) -> anyhow::Result<SpatialGpuFigure> {
     let spec = spec(chain);
     let mut k = ManifoldKernel::new(gpu, &spec)?;
-    gpu_pass(&mut k, &spec, true, false)?; // warm-up
-    let (times, _) = timed(repeat, || gpu_pass(&mut k, &spec, true, false))?;
+    gpu_pass(&mut k, &spec, true)?; // warm-up
+    let (times, _) = timed(repeat, || gpu_pass(&mut k, &spec, true))?;
     let configs = spec.samples();
     let mut km = ManifoldKernel::new(gpu, manifold)?;
-    gpu_pass(&mut km, manifold, false, true)?;
-    let (mtimes, _) = timed(repeat, || gpu_pass(&mut km, manifold, false, true))?;
+    gpu_pass(&mut km, manifold, false)?;
+    let (mtimes, _) = timed(repeat, || gpu_pass(&mut km, manifold, false))?;
     Ok(SpatialGpuFigure {
         adapter: gpu.describe(),
         configurations: configs,
