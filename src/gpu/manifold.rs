@@ -286,7 +286,18 @@ fn read<T: Pod>(
     idx: wgpu::SubmissionIndex,
     what: &str,
 ) -> anyhow::Result<Vec<T>> {
-    let slice = buf.slice(..);
+    read_prefix(gpu, buf, buf.size(), idx, what)
+}
+
+/// Reads the first `bytes` of a mapped readback buffer as `T`s.
+fn read_prefix<T: Pod>(
+    gpu: &Gpu,
+    buf: &wgpu::Buffer,
+    bytes: u64,
+    idx: wgpu::SubmissionIndex,
+    what: &str,
+) -> anyhow::Result<Vec<T>> {
+    let slice = buf.slice(..bytes);
     gpu.map_read(&slice, idx, what)?;
     let v = {
         let view = slice
@@ -505,8 +516,8 @@ impl ManifoldKernel<'_> {
     /// most [`ManifoldKernel::max_reduced_chunk`]), made on the device (the kernel's `main_reduced`: per
     /// invocation of [`lane_samples`] consecutive samples and statistic, min with its first sample, max, count
     /// and f32 sum of the finite values), folded here in sample order: `stats[p · 5 + m]` for force point p and
-    /// measure m. The host reads 20 bytes per statistic and invocation, and each dispatch has as many
-    /// invocations as a per-sample one of CHUNK samples.
+    /// measure m. The host reads 20 bytes per statistic and invocation; a full call dispatches CHUNK / points
+    /// invocations.
     pub fn run_reduced(
         &mut self,
         spec: &ManifoldSpec,
@@ -535,15 +546,7 @@ impl ManifoldKernel<'_> {
         let mut enc = gpu.dispatch("manifold (reduced)", &self.pipeline, &r.bind, lanes);
         enc.copy_buffer_to_buffer(&r.values, 0, &r.back, 0, bytes);
         let idx = gpu.queue.submit([enc.finish()]);
-        let slice = r.back.slice(..bytes);
-        gpu.map_read(&slice, idx, "manifold reductions")?;
-        let words: Vec<f32> = {
-            let view = slice
-                .get_mapped_range()
-                .context("reading the manifold reductions")?;
-            bytemuck::cast_slice::<u8, f32>(&view).to_vec()
-        };
-        r.back.unmap();
+        let words: Vec<f32> = read_prefix(gpu, &r.back, bytes, idx, "manifold reductions")?;
         Ok(fold_records(
             &words,
             start,
