@@ -185,17 +185,18 @@ struct Control {
     ok: u32, // 0 fine, else a divergence reason (DIV_*)
 }
 
-// τ of eq. 33 (crate::cpu::control::Controller::torque), and s where `want_s`. Leaves the scratch state (p, e, H
-// and its Cholesky factor) of q for the held force and the first RK4 stage.
-fn control(cs: array<vec2<f32>, N>, qd: array<f32, N>, r: Ref, kg: f32, want_s: bool) -> Control {
-    var out: Control;
-    let grad = OPTIMISED != 0u && kg != 0.0 && N_POINTS > 0u;
+// The diagonal of K = diag(kk), or ones for K = H⁻¹ (FLAG_INERTIA: kk is not applied).
+fn metric_diagonal() -> array<f32, N> {
     var kk: array<f32, N>;
     for (var k = 0u; k < N; k++) {
-        // K = diag(kk), or K = H⁻¹ (FLAG_INERTIA: kk is not applied)
         kk[k] = select(P.kk[k / 4u][k % 4u], 1.0, (SPEC_FLAGS & FLAG_INERTIA) != 0u);
     }
-    // φ̇ = k_g K (∇S(q + h q̇) − ∇S(q − h q̇)) / 2h first: it overwrites the scratch state
+    return kk;
+}
+
+// φ̇ = k_g K (∇S(q + h q̇) − ∇S(q − h q̇)) / 2h where the gradient is on and φ̇ is not dropped (else 0); it
+// overwrites the scratch state.
+fn phi_dot(cs: array<vec2<f32>, N>, qd: array<f32, N>, kg: f32, kk: array<f32, N>, grad: bool) -> array<f32, N> {
     var phid: array<f32, N>;
     if (grad && (SPEC_FLAGS & FLAG_PHI_DOT_ZERO) == 0u) {
         let gu = metric_gradient(shifted(cs, qd, P.hess_h));
@@ -204,6 +205,47 @@ fn control(cs: array<vec2<f32>, N>, qd: array<f32, N>, r: Ref, kg: f32, want_s: 
             phid[k] = kg * kk[k] * (gu[k] - gd[k]) / (2.0 * P.hess_h);
         }
     }
+    return phid;
+}
+
+// w = b + J# c: J̄ c = X M⁻¹ c (FLAG_DYN), else J⁺ c = Jᵀ G⁻¹ c.
+fn plus_inverse_times(b: array<f32, N>, c: vec2<f32>, jx: JacX, gr: Gram) -> array<f32, N> {
+    var w = b;
+    if ((SPEC_FLAGS & FLAG_DYN) != 0u) {
+        let mi = vec2<f32>(gr.m11 * c.x - gr.m01 * c.y, gr.m00 * c.y - gr.m01 * c.x) / gr.m_det;
+        for (var k = 0u; k < N; k++) {
+            w[k] += jx.x0[k] * mi.x + jx.x1[k] * mi.y;
+        }
+    } else {
+        let gi = vec2<f32>(gr.g11 * c.x - gr.g01 * c.y, gr.g00 * c.y - gr.g01 * c.x) / gr.g_det;
+        for (var k = 0u; k < N; k++) {
+            w[k] += jx.j0[k] * gi.x + jx.j1[k] * gi.y;
+        }
+    }
+    return w;
+}
+
+// τ = H w + h + g (+ B q̇ with FLAG_COMP_FRICTION), from H w and h.
+fn torque(hw: array<f32, N>, hc: array<f32, N>, qd: array<f32, N>) -> array<f32, N> {
+    var tau: array<f32, N>;
+    for (var k = 0u; k < N; k++) {
+        var tk = hw[k] + hc[k] + P.gravity * hB[k].x;
+        if ((SPEC_FLAGS & FLAG_COMP_FRICTION) != 0u) {
+            tk += P.friction[k / 4u][k % 4u] * qd[k];
+        }
+        tau[k] = tk;
+    }
+    return tau;
+}
+
+// τ of eq. 33 (crate::cpu::control::Controller::torque), and s where `want_s`. Leaves the scratch state (p, e, H
+// and its Cholesky factor) of q for the held force and the first RK4 stage.
+fn control(cs: array<vec2<f32>, N>, qd: array<f32, N>, r: Ref, kg: f32, want_s: bool) -> Control {
+    var out: Control;
+    let grad = OPTIMISED != 0u && kg != 0.0 && N_POINTS > 0u;
+    let kk = metric_diagonal();
+    // φ̇ first: it overwrites the scratch state
+    let phid = phi_dot(cs, qd, kg, kk, grad);
     kinematics(cs);
     if (!inertia()) {
         out.ok = DIV_INERTIA;
@@ -244,30 +286,9 @@ fn control(cs: array<vec2<f32>, N>, qd: array<f32, N>, r: Ref, kg: f32, want_s: 
         b[k] = phid[k] + P.kn[k / 4u][k % 4u] * (phi[k] - qd[k]);
         jb += vec2<f32>(jx.j0[k], jx.j1[k]) * b[k];
     }
-    let c = a - jb;
-    var w = b;
-    if ((SPEC_FLAGS & FLAG_DYN) != 0u) {
-        // J̄ c = X M⁻¹ c
-        let mi = vec2<f32>(gr.m11 * c.x - gr.m01 * c.y, gr.m00 * c.y - gr.m01 * c.x) / gr.m_det;
-        for (var k = 0u; k < N; k++) {
-            w[k] += jx.x0[k] * mi.x + jx.x1[k] * mi.y;
-        }
-    } else {
-        // J⁺ c = Jᵀ G⁻¹ c
-        let gi = vec2<f32>(gr.g11 * c.x - gr.g01 * c.y, gr.g00 * c.y - gr.g01 * c.x) / gr.g_det;
-        for (var k = 0u; k < N; k++) {
-            w[k] += jx.j0[k] * gi.x + jx.j1[k] * gi.y;
-        }
-    }
-    let hw = h_mul(w);
+    let w = plus_inverse_times(b, a - jb, jx, gr);
     out.hc = coriolis(qd);
-    for (var k = 0u; k < N; k++) {
-        var tk = hw[k] + out.hc[k] + P.gravity * hB[k].x;
-        if ((SPEC_FLAGS & FLAG_COMP_FRICTION) != 0u) {
-            tk += P.friction[k / 4u][k % 4u] * qd[k];
-        }
-        out.tau[k] = tk;
-    }
+    out.tau = torque(h_mul(w), out.hc, qd);
     out.e_norm = length(err);
     if (want_s) {
         out.s = objective_x(jx);
@@ -288,6 +309,111 @@ fn accel_here(hc: array<f32, N>, qd: array<f32, N>, t: array<f32, N>, friction: 
 fn finite(v: f32) -> bool {
     let b = bitcast<u32>(v);
     return (b & 0x7f800000u) != 0x7f800000u;
+}
+
+// The measures of one step into the state: the running max and sum of ‖e‖², ‖e‖ and s at the switch times and at
+// the end, and the saved trajectory's row.
+fn record(st: ptr<function, RolloutState>, inp: RolloutIn, step: u32, q: array<f32, N>, ctl: Control, saved: bool) {
+    if (ctl.e_norm > (*st).max_e) {
+        (*st).max_e = ctl.e_norm;
+        (*st).max_step = step;
+    }
+    (*st).sum_e2 += ctl.e_norm * ctl.e_norm;
+    if (step == inp.on) {
+        (*st).e_at.x = ctl.e_norm;
+        (*st).s_at.x = ctl.s;
+    }
+    if (step == inp.kg_on) {
+        (*st).e_at.y = ctl.e_norm;
+        (*st).s_at.y = ctl.s;
+    }
+    if (step == inp.off) {
+        (*st).e_at.z = ctl.e_norm;
+        (*st).s_at.z = ctl.s;
+    }
+    if (saved) {
+        let base = (inp.traj_slot * P.traj_len + step / P.traj_every) * (3u + N);
+        traj[base] = f32(step) * P.dt;
+        traj[base + 1u] = ctl.e_norm;
+        traj[base + 2u] = ctl.s;
+        for (var k = 0u; k < N; k++) {
+            traj[base + 3u + k] = q[k];
+        }
+    }
+    if (step == P.total_steps) {
+        (*st).e_at.w = ctl.e_norm;
+        (*st).s_at.w = ctl.s;
+    }
+}
+
+// zero-order hold: τ + J_Fᵀ F₀ from the start of the step (the scratch state is still q's)
+fn held_torque(inp: RolloutIn, step: u32, tau: array<f32, N>) -> array<f32, N> {
+    var held = tau;
+    if (step >= inp.on && step < inp.off) {
+        let r = body_point(inp.link, inp.dist);
+        let f = vec2<f32>(inp.fx, inp.fy);
+        for (var k = 0u; k < N; k++) {
+            held[k] += select(0.0, dot(perp(r - p[k]), f), k <= inp.link);
+        }
+    }
+    return held;
+}
+
+struct Advance {
+    qf: array<i32, N>,
+    q: array<f32, N>,
+    qd: array<f32, N>,
+    bad: bool,
+    fast: bool,
+}
+
+// One RK4 step from (q, q̇) under the held torque; the stage configurations q + c·dt·v are reached by rotating the
+// (cos, sin) pairs of q. q advances in fixed point (a turn is added or taken where it passes ±2²⁸ ·4); `bad`: a
+// non-finite value or a step of more than 1 rad, `fast`: a joint speed past the limit.
+fn rk4(cs: array<vec2<f32>, N>, qf0: array<i32, N>, qd0: array<f32, N>, held: array<f32, N>, hc: array<f32, N>, fric: array<f32, N>) -> Advance {
+    let dt = P.dt;
+    var out: Advance;
+    out.qf = qf0;
+    out.qd = qd0;
+    let qd = qd0;
+    let a1 = accel_here(hc, qd, held, fric);
+    var v2: array<f32, N>;
+    for (var k = 0u; k < N; k++) {
+        v2[k] = qd[k] + 0.5 * dt * a1[k];
+    }
+    let a2 = accel(shifted(cs, qd, 0.5 * dt), v2, held, P.gravity, fric);
+    var v3: array<f32, N>;
+    for (var k = 0u; k < N; k++) {
+        v3[k] = qd[k] + 0.5 * dt * a2.qdd[k];
+    }
+    let a3 = accel(shifted(cs, v2, 0.5 * dt), v3, held, P.gravity, fric);
+    var v4: array<f32, N>;
+    for (var k = 0u; k < N; k++) {
+        v4[k] = qd[k] + dt * a3.qdd[k];
+    }
+    let a4 = accel(shifted(cs, v3, dt), v4, held, P.gravity, fric);
+    var bad = !(a2.ok && a3.ok && a4.ok);
+    var fast = false;
+    for (var k = 0u; k < N; k++) {
+        let dq = dt / 6.0 * (qd[k] + 2.0 * v2[k] + 2.0 * v3[k] + v4[k]);
+        bad = bad || !finite(dq) || abs(dq) > 1.0;
+        if (!bad) {
+            out.qf[k] += i32(round(dq * Q_SCALE));
+            if (out.qf[k] > 1073741824) {
+                out.qf[k] -= Q_TURN;
+            }
+            if (out.qf[k] < -1073741824) {
+                out.qf[k] += Q_TURN;
+            }
+        }
+        out.q[k] = f32(out.qf[k]) / Q_SCALE;
+        out.qd[k] = qd[k] + dt / 6.0 * (a1[k] + 2.0 * a2.qdd[k] + 2.0 * a3.qdd[k] + a4.qdd[k]);
+        bad = bad || !finite(out.q[k]) || !finite(out.qd[k]);
+        fast = fast || abs(out.qd[k]) > P.speed_limit;
+    }
+    out.bad = bad;
+    out.fast = fast;
+    return out;
 }
 
 @compute @workgroup_size(WG)
@@ -317,14 +443,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let end = min(P.step_begin + P.step_count, P.total_steps);
     let fric = friction();
-    let dt = P.dt;
     var step = st.step;
     loop {
         // every step is evaluated once: a dispatch stops before `end` unless `end` is the last step
         if (step > end || (step == end && end != P.total_steps)) {
             break;
         }
-        let t = f32(step) * dt;
+        let t = f32(step) * P.dt;
         let kg = select(0.0, inp.kg, step >= inp.kg_on);
         let cs = trig(q);
         let saved = inp.traj_slot != NO_TRAJ_SLOT && step % P.traj_every == 0u;
@@ -336,85 +461,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             st.done = 1u;
             break;
         }
-        if (ctl.e_norm > st.max_e) {
-            st.max_e = ctl.e_norm;
-            st.max_step = step;
-        }
-        st.sum_e2 += ctl.e_norm * ctl.e_norm;
-        if (step == inp.on) {
-            st.e_at.x = ctl.e_norm;
-            st.s_at.x = ctl.s;
-        }
-        if (step == inp.kg_on) {
-            st.e_at.y = ctl.e_norm;
-            st.s_at.y = ctl.s;
-        }
-        if (step == inp.off) {
-            st.e_at.z = ctl.e_norm;
-            st.s_at.z = ctl.s;
-        }
-        if (saved) {
-            let base = (inp.traj_slot * P.traj_len + step / P.traj_every) * (3u + N);
-            traj[base] = t;
-            traj[base + 1u] = ctl.e_norm;
-            traj[base + 2u] = ctl.s;
-            for (var k = 0u; k < N; k++) {
-                traj[base + 3u + k] = q[k];
-            }
-        }
+        record(&st, inp, step, q, ctl, saved);
         if (step == P.total_steps) {
-            st.e_at.w = ctl.e_norm;
-            st.s_at.w = ctl.s;
             st.done = 1u;
             break;
         }
-        // zero-order hold: τ + J_Fᵀ F₀ from the start of the step (the scratch state is still q's)
-        var held = ctl.tau;
-        if (step >= inp.on && step < inp.off) {
-            let r = body_point(inp.link, inp.dist);
-            let f = vec2<f32>(inp.fx, inp.fy);
-            for (var k = 0u; k < N; k++) {
-                held[k] += select(0.0, dot(perp(r - p[k]), f), k <= inp.link);
-            }
-        }
-        // RK4; the stage configurations q + c·dt·v are reached by rotating the (cos, sin) pairs of q
-        let a1 = accel_here(ctl.hc, qd, held, fric);
-        var v2: array<f32, N>;
-        for (var k = 0u; k < N; k++) {
-            v2[k] = qd[k] + 0.5 * dt * a1[k];
-        }
-        let a2 = accel(shifted(cs, qd, 0.5 * dt), v2, held, P.gravity, fric);
-        var v3: array<f32, N>;
-        for (var k = 0u; k < N; k++) {
-            v3[k] = qd[k] + 0.5 * dt * a2.qdd[k];
-        }
-        let a3 = accel(shifted(cs, v2, 0.5 * dt), v3, held, P.gravity, fric);
-        var v4: array<f32, N>;
-        for (var k = 0u; k < N; k++) {
-            v4[k] = qd[k] + dt * a3.qdd[k];
-        }
-        let a4 = accel(shifted(cs, v3, dt), v4, held, P.gravity, fric);
-        var bad = !(a2.ok && a3.ok && a4.ok);
-        var fast = false;
-        for (var k = 0u; k < N; k++) {
-            let dq = dt / 6.0 * (qd[k] + 2.0 * v2[k] + 2.0 * v3[k] + v4[k]);
-            bad = bad || !finite(dq) || abs(dq) > 1.0;
-            if (!bad) {
-                qf[k] += i32(round(dq * Q_SCALE));
-                if (qf[k] > 1073741824) {
-                    qf[k] -= Q_TURN;
-                }
-                if (qf[k] < -1073741824) {
-                    qf[k] += Q_TURN;
-                }
-            }
-            q[k] = f32(qf[k]) / Q_SCALE;
-            qd[k] = qd[k] + dt / 6.0 * (a1[k] + 2.0 * a2.qdd[k] + 2.0 * a3.qdd[k] + a4.qdd[k]);
-            bad = bad || !finite(q[k]) || !finite(qd[k]);
-            fast = fast || abs(qd[k]) > P.speed_limit;
-        }
-        if (bad || fast) {
-            st.diverged = select(DIV_SPEED, DIV_NONFINITE, bad);
+        let adv = rk4(cs, qf, qd, held_torque(inp, step, ctl.tau), ctl.hc, fric);
+        qf = adv.qf;
+        q = adv.q;
+        qd = adv.qd;
+        if (adv.bad || adv.fast) {
+            st.diverged = select(DIV_SPEED, DIV_NONFINITE, adv.bad);
             st.div_step = step + 1u;
             st.done = 1u;
             break;

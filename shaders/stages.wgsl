@@ -81,6 +81,52 @@ fn joints(a: array<f32, MAX_LINKS>) -> array<f32, N> {
     return out;
 }
 
+// STAGE_KINEMATICS: the joint positions, J, X = H⁻¹ Jᵀ, the force sums of the case's point, s, the Gram entries and
+// the f32 singular rule.
+fn stage_kinematics(id: u32, c: StageIn, cs: array<vec2<f32>, N>) {
+    kinematics(cs);
+    let h_ok = inertia();
+    let jx = jac_x();
+    let gr = gram(jx);
+    let r = body_point(c.point_link, c.point_dist);
+    let fs = force_sums(r, c.point_link, jx);
+    for (var k = 0u; k < NP1; k++) {
+        results[id].p[2u * k] = p[k].x;
+        results[id].p[2u * k + 1u] = p[k].y;
+    }
+    for (var k = 0u; k < N; k++) {
+        results[id].j[2u * k] = jx.j0[k];
+        results[id].j[2u * k + 1u] = jx.j1[k];
+        results[id].x[2u * k] = jx.x0[k];
+        results[id].x[2u * k + 1u] = jx.x1[k];
+    }
+    let s = sigma_max(fs.k00, fs.k01, fs.k10, fs.k11);
+    results[id].small[0] = vec4<f32>(r, s, select(0.0, 1.0, singular_f32(gr)));
+    results[id].small[1] = vec4<f32>(gr.g00, gr.g01, gr.g11, gr.g_det);
+    results[id].small[2] = vec4<f32>(gr.m00, gr.m01, gr.m11, gr.m_det);
+    results[id].small[3] = vec4<f32>(fs.k00, fs.k01, fs.k10, fs.k11);
+    results[id].small[4] = vec4<f32>(fs.a00, fs.a01, fs.a10, fs.a11);
+    results[id].ok = select(0u, 1u, h_ok);
+}
+
+// STAGE_INERTIA: H, its Cholesky factor, H⁻¹ v and H v.
+fn stage_inertia(id: u32, c: StageIn, cs: array<vec2<f32>, N>) {
+    kinematics(cs);
+    results[id].ok = select(0u, 1u, inertia());
+    for (var i = 0u; i < N; i++) {
+        for (var j = 0u; j < N; j++) {
+            results[id].h[i * MAX_LINKS + j] = h_entry(i, j);
+            results[id].l[i * MAX_LINKS + j] = chol[i * N + j];
+        }
+    }
+    let x = solve(joints(c.v));
+    let hv = h_mul(joints(c.v));
+    for (var k = 0u; k < N; k++) {
+        results[id].vec[k] = x[k];
+        results[id].hv[k] = hv[k];
+    }
+}
+
 @compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let id = gid.x + gid.y * nwg.x * WG;
@@ -96,45 +142,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let cs = trig(joints(c.q));
     switch SP.stage {
         case STAGE_KINEMATICS: {
-            kinematics(cs);
-            let h_ok = inertia();
-            let jx = jac_x();
-            let gr = gram(jx);
-            let r = body_point(c.point_link, c.point_dist);
-            let fs = force_sums(r, c.point_link, jx);
-            for (var k = 0u; k < NP1; k++) {
-                results[id].p[2u * k] = p[k].x;
-                results[id].p[2u * k + 1u] = p[k].y;
-            }
-            for (var k = 0u; k < N; k++) {
-                results[id].j[2u * k] = jx.j0[k];
-                results[id].j[2u * k + 1u] = jx.j1[k];
-                results[id].x[2u * k] = jx.x0[k];
-                results[id].x[2u * k + 1u] = jx.x1[k];
-            }
-            let s = sigma_max(fs.k00, fs.k01, fs.k10, fs.k11);
-            results[id].small[0] = vec4<f32>(r, s, select(0.0, 1.0, singular_f32(gr)));
-            results[id].small[1] = vec4<f32>(gr.g00, gr.g01, gr.g11, gr.g_det);
-            results[id].small[2] = vec4<f32>(gr.m00, gr.m01, gr.m11, gr.m_det);
-            results[id].small[3] = vec4<f32>(fs.k00, fs.k01, fs.k10, fs.k11);
-            results[id].small[4] = vec4<f32>(fs.a00, fs.a01, fs.a10, fs.a11);
-            results[id].ok = select(0u, 1u, h_ok);
+            stage_kinematics(id, c, cs);
         }
         case STAGE_INERTIA: {
-            kinematics(cs);
-            results[id].ok = select(0u, 1u, inertia());
-            for (var i = 0u; i < N; i++) {
-                for (var j = 0u; j < N; j++) {
-                    results[id].h[i * MAX_LINKS + j] = h_entry(i, j);
-                    results[id].l[i * MAX_LINKS + j] = chol[i * N + j];
-                }
-            }
-            let x = solve(joints(c.v));
-            let hv = h_mul(joints(c.v));
-            for (var k = 0u; k < N; k++) {
-                results[id].vec[k] = x[k];
-                results[id].hv[k] = hv[k];
-            }
+            stage_inertia(id, c, cs);
         }
         case STAGE_SINGULAR: {
             let m = c.m;

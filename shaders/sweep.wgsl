@@ -165,6 +165,42 @@ fn write_outside(cell: u32, br: u32) {
     }
 }
 
+// The five measures of force point `pt` at the configuration in the scratch state, into fields fb…fb+4 of
+// column `cell`: ψ⁺, ψ̄, ψ_F⁺, ψ_F̄ (∞ where J or H is singular) and s.
+fn write_point(cell: u32, fb: u32, pt: Point, jx: JacX, gr: Gram, singular: bool) {
+    let cells = P.chunk_cells;
+    // K = J_F X (so J H⁻¹ J_Fᵀ = Kᵀ) and A = J J_Fᵀ for r_A = p_link + d e_link (arm.wgsl)
+    let fs = force_sums(body_point(pt.link, pt.dist), pt.link, jx);
+    // static maps: J⁺ᵀ J_Fᵀ = G⁻¹ A, J̄ᵀ J_Fᵀ = M⁻¹ Kᵀ (eqs. 10, 26, 28)
+    let ig = 1.0 / gr.g_det;
+    let sp00 = (gr.g11 * fs.a00 - gr.g01 * fs.a10) * ig;
+    let sp01 = (gr.g11 * fs.a01 - gr.g01 * fs.a11) * ig;
+    let sp10 = (gr.g00 * fs.a10 - gr.g01 * fs.a00) * ig;
+    let sp11 = (gr.g00 * fs.a11 - gr.g01 * fs.a01) * ig;
+    let im = 1.0 / gr.m_det;
+    let sd00 = (gr.m11 * fs.k00 - gr.m01 * fs.k01) * im;
+    let sd01 = (gr.m11 * fs.k10 - gr.m01 * fs.k11) * im;
+    let sd10 = (gr.m00 * fs.k01 - gr.m01 * fs.k00) * im;
+    let sd11 = (gr.m00 * fs.k11 - gr.m01 * fs.k10) * im;
+    let fd = P.force_dir;
+    var psi_p = sigma_max(sp00, sp01, sp10, sp11);
+    var psi_d = sigma_max(sd00, sd01, sd10, sd11);
+    var pf_p = length(vec2<f32>(sp00 * fd.x + sp01 * fd.y, sp10 * fd.x + sp11 * fd.y));
+    var pf_d = length(vec2<f32>(sd00 * fd.x + sd01 * fd.y, sd10 * fd.x + sd11 * fd.y));
+    if (singular) {
+        psi_p = inf();
+        psi_d = inf();
+        pf_p = inf();
+        pf_d = inf();
+    }
+    let s = sigma_max(fs.k00, fs.k01, fs.k10, fs.k11);
+    out[fb * cells + cell] = psi_p;
+    out[(fb + 1u) * cells + cell] = psi_d;
+    out[(fb + 2u) * cells + cell] = pf_p;
+    out[(fb + 3u) * cells + cell] = pf_d;
+    out[(fb + 4u) * cells + cell] = s;
+}
+
 // Every field of one cell, both branches (the outside values where the closure fails), into column `cell` of
 // each field.
 fn evaluate(cell: u32, cl: Closure) {
@@ -217,38 +253,7 @@ fn evaluate(cell: u32, cl: Closure) {
 
         // POINTS = P.n_points, a constant of the kernel (src/gpu/sweep.rs): the loop unrolls
         for (var pi = 0u; pi < POINTS; pi++) {
-            let pt = points[pi];
-            // K = J_F X (so J H⁻¹ J_Fᵀ = Kᵀ) and A = J J_Fᵀ for r_A = p_link + d e_link (arm.wgsl)
-            let fs = force_sums(body_point(pt.link, pt.dist), pt.link, jx);
-            // static maps: J⁺ᵀ J_Fᵀ = G⁻¹ A, J̄ᵀ J_Fᵀ = M⁻¹ Kᵀ (eqs. 10, 26, 28)
-            let ig = 1.0 / gr.g_det;
-            let sp00 = (gr.g11 * fs.a00 - gr.g01 * fs.a10) * ig;
-            let sp01 = (gr.g11 * fs.a01 - gr.g01 * fs.a11) * ig;
-            let sp10 = (gr.g00 * fs.a10 - gr.g01 * fs.a00) * ig;
-            let sp11 = (gr.g00 * fs.a11 - gr.g01 * fs.a01) * ig;
-            let im = 1.0 / gr.m_det;
-            let sd00 = (gr.m11 * fs.k00 - gr.m01 * fs.k01) * im;
-            let sd01 = (gr.m11 * fs.k10 - gr.m01 * fs.k11) * im;
-            let sd10 = (gr.m00 * fs.k01 - gr.m01 * fs.k00) * im;
-            let sd11 = (gr.m00 * fs.k11 - gr.m01 * fs.k10) * im;
-            let fd = P.force_dir;
-            var psi_p = sigma_max(sp00, sp01, sp10, sp11);
-            var psi_d = sigma_max(sd00, sd01, sd10, sd11);
-            var pf_p = length(vec2<f32>(sp00 * fd.x + sp01 * fd.y, sp10 * fd.x + sp11 * fd.y));
-            var pf_d = length(vec2<f32>(sd00 * fd.x + sd01 * fd.y, sd10 * fd.x + sd11 * fd.y));
-            if (singular) {
-                psi_p = inf();
-                psi_d = inf();
-                pf_p = inf();
-                pf_d = inf();
-            }
-            let s = sigma_max(fs.k00, fs.k01, fs.k10, fs.k11);
-            let fb = (br * P.n_points + pi) * 5u;
-            out[fb * cells + cell] = psi_p;
-            out[(fb + 1u) * cells + cell] = psi_d;
-            out[(fb + 2u) * cells + cell] = pf_p;
-            out[(fb + 3u) * cells + cell] = pf_d;
-            out[(fb + 4u) * cells + cell] = s;
+            write_point(cell, (br * P.n_points + pi) * 5u, points[pi], jx, gr, singular);
         }
     }
 }

@@ -468,7 +468,7 @@ fn cases() -> Vec<Case> {
         case(
             "capability planar arm",
             "capability --cpu --arm paper --at 2:1.0 --samples 10 --out OUT",
-            &["--arm paper", "URDF arms"],
+            &["--arm paper", "spatial arms"],
         ),
         case(
             "capability slice axis",

@@ -186,7 +186,7 @@ fn check_case<const N: usize>(r: &mut ChaCha8Rng, model: &Model, counts: &mut [u
 /// The Panda's controller (position task) and ∇s at random states within its limits against the definitions.
 fn check_panda_case(r: &mut ChaCha8Rng, counts: &mut [usize; 2]) {
     const N: usize = 7;
-    let panda = forcesweep::model::urdf::UrdfArm::from_spec("panda", None).unwrap();
+    let panda = forcesweep::model::load_spatial("panda", None).unwrap();
     let arm = Arm {
         chain: panda.chain.clone(),
         task: forcesweep::cpu::arm::Task::Position,

@@ -1,5 +1,6 @@
-//! No function in `src/` is longer than 80 lines (from `fn` to its closing brace): long functions are split
-//! into named steps. Data tables are constants, not functions, and do not count.
+//! No function in `src/` or `shaders/` is longer than 80 lines (from `fn` to its closing brace), in Rust or WGSL:
+//! long functions are split into named steps. Data tables are constants, not functions, and do not count. The
+//! reader finds a body whatever the signature holds (array types with `;`, generics, where clauses).
 
 mod source;
 
@@ -26,9 +27,15 @@ fn functions(code: &str) -> Vec<(String, usize, usize)> {
             .iter()
             .take_while(|c| c.is_alphanumeric() || **c == '_')
             .collect();
-        // the body: the first `{` before a `;` (a declaration without a body ends at `;`)
-        let mut k = j;
-        while k < b.len() && b[k] != '{' && b[k] != ';' {
+        // the body: the first `{` outside brackets and parentheses, unless a `;` outside them comes first (a
+        // declaration without a body); `[(&A, &B); 2]` in a signature is inside brackets
+        let (mut k, mut nest) = (j, 0i32);
+        while k < b.len() && !(nest == 0 && (b[k] == '{' || b[k] == ';')) {
+            match b[k] {
+                '(' | '[' => nest += 1,
+                ')' | ']' => nest -= 1,
+                _ => {}
+            }
             k += 1;
         }
         if k >= b.len() || b[k] == ';' || name.is_empty() {
@@ -55,10 +62,10 @@ fn functions(code: &str) -> Vec<(String, usize, usize)> {
 }
 
 #[test]
-fn every_function_in_src_fits_in_80_lines() {
+fn every_function_in_src_and_shaders_fits_in_80_lines() {
     let mut long = Vec::new();
     let mut count = 0;
-    for s in source::sources() {
+    for s in source::sources().into_iter().chain(source::shaders()) {
         for (name, line, lines) in functions(&s.code) {
             count += 1;
             if lines > MAX_LINES {
@@ -69,7 +76,7 @@ fn every_function_in_src_fits_in_80_lines() {
             }
         }
     }
-    assert!(count > 300, "the reader found the functions ({count})");
+    assert!(count > 600, "the reader found the functions ({count})");
     assert!(
         long.is_empty(),
         "functions over {MAX_LINES} lines:\n{}",
@@ -84,4 +91,18 @@ fn the_reader_measures_a_function() {
         functions(code),
         [("a".to_string(), 1, 3), ("b".to_string(), 5, 1)]
     );
+}
+
+#[test]
+fn the_reader_measures_a_function_whose_signature_holds_a_semicolon() {
+    let code = "fn f(runs: [(&A, &B); 2]) -> [u8; 4] {\n    x;\n    y;\n}\nfn g() -> [u8; 2];\n";
+    assert_eq!(functions(code), [("f".to_string(), 1, 4)]);
+}
+
+#[test]
+fn the_reader_measures_a_wgsl_function() {
+    let code = source::blank_comments_and_strings(
+        "// fn not_one() {}\nfn cholesky(a: ptr<function, array<f32, 64>>, n: u32) -> bool {\n    if n == 0u { return false; }\n    return true;\n}\n",
+    );
+    assert_eq!(functions(&code), [("cholesky".to_string(), 2, 4)]);
 }

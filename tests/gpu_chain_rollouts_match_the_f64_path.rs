@@ -1,5 +1,5 @@
 //! The spatial rollout kernel (shaders/chain_rollout.wgsl, crate::gpu::chain_rollout) against the f64 path
-//! (crate::sim with Sim<3, UrdfArm>) on the Panda and on seeded random chains (n = 4…7, one joint in five
+//! (crate::sim with Sim<3, SpatialArm>) on the Panda and on seeded random chains (n = 4…7, one joint in five
 //! prismatic): the stages of one controller evaluation (τ of eq. 33 against Controller::torque, ∇S against
 //! sensitivity_gradient_arm, q̈ against Arm::forward_dynamics), whole disturbed hold rollouts (max ‖e‖, final ‖e‖
 //! and S at the switches and at the saved samples), the joint-limit flag, the divergence codes, and the descent
@@ -34,7 +34,7 @@ use forcesweep::gpu::chain_rollout::{
 };
 use forcesweep::gpu::Gpu;
 use forcesweep::model::chain::{Chain, ChainPoint, Limits};
-use forcesweep::model::urdf::UrdfArm;
+use forcesweep::model::SpatialArm;
 use forcesweep::sim::{run, Divergence, Sim, SimConfig, SimResult, Switch, Trajectory};
 use indicatif::ProgressBar;
 use nalgebra::{DVector, SVector};
@@ -49,7 +49,7 @@ fn gpu() -> &'static Gpu {
 }
 
 /// The Panda's hold simulation, with the kernel's φ̇ step.
-fn panda_sim(duration: f64) -> Sim<3, UrdfArm> {
+fn panda_sim(duration: f64) -> Sim<3, SpatialArm> {
     let mut cfg = SimConfig::panda_hold();
     cfg.duration = duration;
     cfg.controller.hess_step = HESS_STEP_F32 as f64;
@@ -57,7 +57,7 @@ fn panda_sim(duration: f64) -> Sim<3, UrdfArm> {
 }
 
 /// `sim` moved onto another chain, holding its tip at q0.
-fn on_chain(sim: &Sim<3, UrdfArm>, chain: &Chain, q0: Vec<f64>) -> Sim<3, UrdfArm> {
+fn on_chain(sim: &Sim<3, SpatialArm>, chain: &Chain, q0: Vec<f64>) -> Sim<3, SpatialArm> {
     let mut s = sim.clone();
     let n = chain.n();
     s.model.chain = chain.clone();
@@ -76,7 +76,7 @@ fn on_chain(sim: &Sim<3, UrdfArm>, chain: &Chain, q0: Vec<f64>) -> Sim<3, UrdfAr
 
 /// A push of 30 N in a random direction at a random point of a random link for `on..off` s, optimising that
 /// point with k_g from `kg_t`.
-fn disturb(sim: &mut Sim<3, UrdfArm>, r: &mut impl Rng, on: f64, off: f64, kg: f64, kg_t: f64) {
+fn disturb(sim: &mut Sim<3, SpatialArm>, r: &mut impl Rng, on: f64, off: f64, kg: f64, kg_t: f64) {
     let n = sim.arm.n();
     let at = ChainPoint {
         body: r.gen_range(1..n),
@@ -106,7 +106,7 @@ fn disturb(sim: &mut Sim<3, UrdfArm>, r: &mut impl Rng, on: f64, off: f64, kg: f
 }
 
 /// The kernel's input of a simulation (its first force and gain step).
-fn input(sim: &Sim<3, UrdfArm>, slot: Option<u32>) -> GpuChainRolloutIn {
+fn input(sim: &Sim<3, SpatialArm>, slot: Option<u32>) -> GpuChainRolloutIn {
     let mut g = GpuChainRolloutIn::zeroed();
     for (k, &v) in sim.q0.iter().enumerate() {
         g.q0[k] = v as f32;
@@ -134,7 +134,7 @@ fn input(sim: &Sim<3, UrdfArm>, slot: Option<u32>) -> GpuChainRolloutIn {
     g
 }
 
-fn spec(sim: &Sim<3, UrdfArm>) -> Spec {
+fn spec(sim: &Sim<3, SpatialArm>) -> Spec {
     let optimised = sim.gains.iter().any(|g| g.1 != 0.0);
     Spec::new(
         flags(&sim.controller),
@@ -144,7 +144,10 @@ fn spec(sim: &Sim<3, UrdfArm>) -> Spec {
 }
 
 /// Runs simulations of one chain on the kernel, each its own group, saving every trajectory every `every` steps.
-fn gpu_runs(sims: &[Sim<3, UrdfArm>], every: usize) -> (Vec<GpuChainRolloutState>, Vec<Vec<f32>>) {
+fn gpu_runs(
+    sims: &[Sim<3, SpatialArm>],
+    every: usize,
+) -> (Vec<GpuChainRolloutState>, Vec<Vec<f32>>) {
     let kernel = ChainRolloutKernel::new(gpu(), &sims[0].arm.chain).unwrap();
     let steps = sims[0].steps;
     let traj_len = steps / every + 1;

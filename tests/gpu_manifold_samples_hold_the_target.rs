@@ -13,7 +13,6 @@ use forcesweep::cpu::ik::Axis;
 use forcesweep::gpu::chain::urdf_limits;
 use forcesweep::gpu::manifold::ManifoldKernel;
 use forcesweep::gpu::Gpu;
-use forcesweep::model::urdf::UrdfArm;
 use forcesweep::spec::manifold::{ManifoldEngine, ManifoldSpec, Newton, STATUS_VALID};
 use forcesweep::validate::spatial::twin;
 use glam::{DMat3, DQuat, DVec3};
@@ -33,7 +32,9 @@ fn panda_spec(
     seeds: usize,
     rot: Option<DMat3>,
 ) -> ManifoldSpec {
-    let chain = UrdfArm::from_spec("panda", None).unwrap().chain;
+    let chain = forcesweep::model::load_spatial("panda", None)
+        .unwrap()
+        .chain;
     let limits = urdf_limits(&chain);
     let solved: Vec<usize> = (0..chain.n()).filter(|k| !free.contains(k)).collect();
     let at = chain

@@ -10,7 +10,6 @@ use forcesweep::cpu::arm::{Arm, OnChain, Task};
 use forcesweep::cpu::control::{gradient_on, ControllerConfig, Metric, WeightedPoint};
 use forcesweep::cpu::inverse::{condition_ratio, dyn_consistent, null_projector, pinv, Inverse};
 use forcesweep::model::chain::ChainPoint;
-use forcesweep::model::urdf::UrdfArm;
 use forcesweep::sim::{run, ForceSpec, GainStep, InverseName, Sim, SimConfig, TrajectorySpec};
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
@@ -91,7 +90,9 @@ fn inertia_metric_descends_with_jbar_and_identity_with_jpinv_on_random_planar_ar
 
 fn panda() -> Arm {
     Arm {
-        chain: UrdfArm::from_spec("panda", None).unwrap().chain,
+        chain: forcesweep::model::load_spatial("panda", None)
+            .unwrap()
+            .chain,
         task: Task::Position,
     }
 }

@@ -1,11 +1,28 @@
 //! The modules of `src/` import one way: no circle among the files' modules (a module and its own submodules
-//! aside, which Rust nests by design), and none among the top-level modules — the layers of the README's
-//! Layout table. Paths are read from the code (`use crate::…`, `crate::…::f()`, `super::…`, brace groups
+//! aside, which Rust nests by design), and the top-level modules form the layers of `docs/architecture.md`, in
+//! that order ([`LAYERS`]): a module imports only modules of the layers below its own. Paths are read from the code (`use crate::…`, `crate::…::f()`, `super::…`, brace groups
 //! expanded) with comments and strings blanked, so a doc link does not count.
 
 mod source;
 
 use std::collections::{BTreeMap, BTreeSet};
+
+/// The top-level modules of `src/`, by layer, the top first (as `docs/architecture.md` lists them): a module may
+/// import only the modules of the layers below its own.
+const LAYERS: &[&[&str]] = &[
+    &["cli"],
+    &["paper", "bench"],
+    &["validate"],
+    &["store"],
+    &["sweep", "capability", "montecarlo"],
+    &["render"],
+    &["gpu"],
+    &["sim"],
+    &["spec"],
+    &["cpu"],
+    &["model", "colour"],
+    &["util"],
+];
 
 /// The modules each module names, by module path.
 type Graph = BTreeMap<String, BTreeSet<String>>;
@@ -211,6 +228,69 @@ fn the_top_level_modules_form_layers() {
             top[driver]
         );
     }
+}
+
+/// The layer of a top-level module (0 at the top).
+fn layer(m: &str) -> Option<usize> {
+    LAYERS.iter().position(|l| l.contains(&m))
+}
+
+#[test]
+fn the_top_level_modules_keep_their_layers_order() {
+    let (_, top) = graphs();
+    let mut wrong = Vec::new();
+    for (m, deps) in &top {
+        let Some(lm) = layer(m) else {
+            wrong.push(format!("{m} is in no layer of LAYERS"));
+            continue;
+        };
+        for d in deps {
+            match layer(d) {
+                Some(ld) if ld > lm => {}
+                Some(_) => wrong.push(format!(
+                    "{m} (layer {lm}) imports {d}, which is not below it"
+                )),
+                None => wrong.push(format!("{d} is in no layer of LAYERS")),
+            }
+        }
+    }
+    assert!(top.len() >= 10, "the reader found the layers: {top:?}");
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+}
+
+#[test]
+fn the_layer_check_refuses_an_upward_import() {
+    assert!(layer("montecarlo").unwrap() < layer("render").unwrap());
+    assert!(layer("render").unwrap() > layer("store").unwrap());
+    assert_eq!(layer("nothing"), None);
+}
+
+/// Outside `src/model/`, arms are read through the seam (`model::load`, `load_planar`, `load_spatial`) and never
+/// through a format's own reader or its parser crate.
+#[test]
+fn arms_are_read_through_the_seam() {
+    let mut wrong = Vec::new();
+    for s in source::sources() {
+        if first(&s.module) == "model" {
+            continue;
+        }
+        for word in [
+            "urdf_rs",
+            "load::urdf",
+            "load::planar",
+            "from_toml_file",
+            "from_toml_str",
+        ] {
+            if s.code.contains(word) {
+                wrong.push(format!("{}: {word}", s.path.display()));
+            }
+        }
+    }
+    assert!(
+        wrong.is_empty(),
+        "arms read outside the seam:\n{}",
+        wrong.join("\n")
+    );
 }
 
 #[test]

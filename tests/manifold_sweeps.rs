@@ -8,7 +8,6 @@ use std::path::Path;
 use forcesweep::cpu::arm::{Arm, Task};
 use forcesweep::cpu::manifold::{residual, sample, Outcome, REFINE_TOL};
 use forcesweep::cpu::measures::evaluate_arm;
-use forcesweep::model::urdf::UrdfArm;
 use forcesweep::spec::manifold::{ManifoldEngine, STATUS_VALID};
 use forcesweep::spec::MEASURES;
 use forcesweep::sweep::config::GridCounts;
@@ -32,7 +31,9 @@ const READY: [f64; 7] = [
 
 fn panda(task: Task) -> Arm {
     Arm {
-        chain: UrdfArm::from_spec("panda", None).unwrap().chain,
+        chain: forcesweep::model::load_spatial("panda", None)
+            .unwrap()
+            .chain,
         task,
     }
 }

@@ -3,7 +3,6 @@
 
 use forcesweep::cpu::control::ControllerConfig;
 use forcesweep::cpu::dynamics::on_chain;
-use forcesweep::model::urdf::UrdfArm;
 use forcesweep::sim::{run, ForceSpec, GainStep, InverseName, Sim, SimConfig, TrajectorySpec};
 use nalgebra::DVector;
 
@@ -170,7 +169,13 @@ fn bad_spatial_configs_name_the_key() {
         assert!(msg.contains(key), "{key}: {msg}");
     }
     // the Panda preset's chain: seven joints, fingers off the chain
-    assert_eq!(UrdfArm::from_spec("panda", None).unwrap().chain.n(), 7);
+    assert_eq!(
+        forcesweep::model::load_spatial("panda", None)
+            .unwrap()
+            .chain
+            .n(),
+        7
+    );
 }
 
 /// A run that leaves a joint's limits is marked at the first step whose state is outside them (the joint, from 0,

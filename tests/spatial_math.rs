@@ -403,14 +403,17 @@ fn analytic_gradient_of_s_matches_central_differences() {
 /// damping, bodies and the tip, to rounding (the joint rotations pass through roll-pitch-yaw).
 #[test]
 fn random_chains_round_trip_through_urdf() {
-    use forcesweep::model::urdf::UrdfArm;
     use rand::SeedableRng;
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     for n in 3..=8 {
         let c = forcesweep::model::random::chain(&mut r, n);
-        let back = UrdfArm::from_str(&forcesweep::model::random::urdf(&c), "random", Some("tip"))
-            .expect("the written URDF reads")
-            .chain;
+        let back = forcesweep::model::load::urdf::from_str(
+            &forcesweep::model::random::urdf(&c),
+            "random",
+            Some("tip"),
+        )
+        .expect("the written URDF reads")
+        .chain;
         assert_eq!(back.n(), n);
         let close = |a: f64, b: f64, what: &str| {
             assert!((a - b).abs() < 1e-12, "n = {n} {what}: {a} vs {b}")

@@ -12,7 +12,7 @@
 use forcesweep::cpu::arm::{Arm, ChainForce, Task};
 use forcesweep::cpu::inverse::{generalized, Inverse};
 use forcesweep::cpu::measures::{psi, sensitivity};
-use forcesweep::model::urdf::UrdfArm;
+use forcesweep::model::SpatialArm;
 use glam::DVec3;
 use nalgebra::{DMatrix, DVector};
 
@@ -573,7 +573,7 @@ fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
     m.transpose().as_slice().to_vec()
 }
 
-fn check(arm: &UrdfArm, c: &Case, e: &Expected) {
+fn check(arm: &SpatialArm, c: &Case, e: &Expected) {
     let chain = &arm.chain;
     let pos = Arm {
         chain: chain.clone(),
@@ -615,7 +615,7 @@ fn check(arm: &UrdfArm, c: &Case, e: &Expected) {
 
 #[test]
 fn the_panda_agrees_with_pinocchio_at_a_general_configuration() {
-    let arm = UrdfArm::from_spec("panda", None).unwrap();
+    let arm = forcesweep::model::load_spatial("panda", None).unwrap();
     assert_eq!(arm.chain.n(), 7);
     let c = Case {
         q: &[0.1, -0.6, 0.3, -2.0, 0.4, 1.8, -0.5],
@@ -647,7 +647,7 @@ fn the_panda_agrees_with_pinocchio_at_a_general_configuration() {
 fn the_panda_agrees_with_pinocchio_at_the_done_when_configuration() {
     // the issue's `eval --arm panda --q 0,-0.785398,0,-2.356194,0,1.570796,0.785398 --at panda_link4:0,0,0`,
     // at rest under 50 N along +z
-    let arm = UrdfArm::from_spec("panda", Some("panda_hand")).unwrap();
+    let arm = forcesweep::model::load_spatial("panda", Some("panda_hand")).unwrap();
     let c = Case {
         q: &[0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398],
         qd: &[0.0; 7],
@@ -675,7 +675,8 @@ fn the_panda_agrees_with_pinocchio_at_the_done_when_configuration() {
 
 #[test]
 fn a_urdf_with_every_joint_type_agrees_with_pinocchio() {
-    let arm = UrdfArm::from_str(MIXED_URDF, "mixed.urdf", Some("tool")).unwrap();
+    let arm =
+        forcesweep::model::load::urdf::from_str(MIXED_URDF, "mixed.urdf", Some("tool")).unwrap();
     let kinds: Vec<String> = arm
         .chain
         .joints

@@ -101,7 +101,7 @@ pub fn run(
     seconds: f64,
     w: Workload,
 ) -> anyhow::Result<RolloutFigures> {
-    let spatial = crate::model::urdf::is_urdf_spec(w.arm);
+    let spatial = crate::model::is_spatial(w.arm);
     let planar = Workload { paired: false, ..w };
     let first = if spatial { w } else { planar };
     let main_figure = gpu

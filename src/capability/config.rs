@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::cpu::arm::{parse_link_point, Arm, Task};
-use crate::model::urdf::{is_urdf_spec, preset_names, UrdfArm};
+use crate::model::is_spatial;
 use crate::spec::capability::{
     joint_ranges, multipliers, reach_bound, CapabilitySpec, VoxelGrid, MAX_SAMPLES,
 };
@@ -168,10 +168,7 @@ impl CapabilityConfig {
     /// The configuration as `config.toml` (without `out`, `overwrite` and the arm's path: `arm` names the copy
     /// beside it for a file arm).
     pub fn to_toml(&self) -> anyhow::Result<String> {
-        let arm = self
-            .arm
-            .as_deref()
-            .map(|a| crate::model::recorded_spec(a, "arm.urdf"));
+        let arm = self.arm.as_deref().map(crate::model::recorded_spec);
         let rec = CapabilityConfig {
             arm,
             out: None,
@@ -184,18 +181,18 @@ impl CapabilityConfig {
     /// The arm with the position task, its force point and the job around them; every error names its key.
     pub fn resolve(&self) -> anyhow::Result<CapabilityJob> {
         let arm_spec = self.arm.clone().unwrap_or_else(|| "panda".into());
-        if !is_urdf_spec(&arm_spec) {
+        if !is_spatial(&arm_spec) {
             return Err(InputError::new(
                 "arm",
                 &arm_spec,
                 format!(
-                    "capability maps take URDF arms: a preset ({}) or a .urdf file",
-                    preset_names()
+                    "capability maps take spatial arms: {}",
+                    crate::model::load::spatial_formats()
                 ),
             )
             .into());
         }
-        let urdf = UrdfArm::from_spec(&arm_spec, self.tip.as_deref())?;
+        let urdf = crate::model::load_spatial(&arm_spec, self.tip.as_deref())?;
         let arm = Arm {
             chain: urdf.chain,
             task: Task::Position,

@@ -130,7 +130,7 @@ fn summary(job: &CapabilityJob, vol: &Volumes, files: Vec<String>) -> Capability
     CapabilitySummary {
         forcesweep: env!("CARGO_PKG_VERSION").into(),
         input: serde_json::json!({
-            "arm": job.config.arm.as_deref().map(|a| crate::model::recorded_spec(a, "arm.urdf")).unwrap_or_else(|| "panda".into()),
+            "arm": job.config.arm.as_deref().map(crate::model::recorded_spec).unwrap_or_else(|| "panda".into()),
             "chain": spec.arm.chain.name,
             "tip": spec.arm.chain.tip,
             "at": job.at,
@@ -273,7 +273,7 @@ pub fn run_to_dir(job: &CapabilityJob, runner: Runner, overwrite: bool) -> anyho
     Ok(())
 }
 
-/// `config.toml`, and the URDF beside it when the arm is a file.
+/// `config.toml`, and the arm beside it when the arm is a file (its loader's copy).
 fn write_config(dir: &Path, job: &CapabilityJob) -> anyhow::Result<()> {
     if let Some(a) = job
         .config
@@ -281,8 +281,8 @@ fn write_config(dir: &Path, job: &CapabilityJob) -> anyhow::Result<()> {
         .as_deref()
         .filter(|a| crate::model::names_file(a))
     {
-        let bytes = std::fs::read(a).map_err(|e| anyhow::anyhow!("arm: {a}: cannot read: {e}"))?;
-        write_atomic(&dir.join("arm.urdf"), &bytes)?;
+        let loader = crate::model::load::loader(a);
+        write_atomic(&dir.join(loader.copy_name), &(loader.copy)(a)?)?;
     }
     write_atomic(&dir.join("config.toml"), job.config.to_toml()?.as_bytes())
 }

@@ -119,7 +119,7 @@ impl BenchSweep {
             &[("repeat", self.repeat), ("cpu-configs", self.cpu_configs)],
             None,
         )?;
-        let chain = crate::model::urdf::UrdfArm::from_spec(arm, self.tip.as_deref())?.chain;
+        let chain = crate::model::load_spatial(arm, self.tip.as_deref())?.chain;
         if chain.n() < 4 || chain.n() > crate::gpu::MAX_LINKS {
             return Err(crate::util::InputError::new(
                 "arm",

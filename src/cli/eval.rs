@@ -9,7 +9,7 @@ use crate::cpu::arm::{parse_link_point, Arm, Task};
 use crate::cpu::ik::{damped_least_squares, solve_last_two, Branch};
 use crate::cpu::measures::{evaluate, evaluate_arm, Evaluation};
 use crate::cpu::BodyPoint;
-use crate::model::urdf::{is_urdf_spec, UrdfArm};
+use crate::model::is_spatial;
 use crate::model::Model;
 use crate::util::{parse_list, parse_vec2, InputError};
 
@@ -97,7 +97,7 @@ impl Eval {
 
     /// Resolves the arguments and evaluates (separate from printing for the tests).
     pub fn evaluate(&self) -> anyhow::Result<Evaluation> {
-        if is_urdf_spec(&self.arm) {
+        if is_spatial(&self.arm) {
             return self.evaluate_urdf();
         }
         for (flag, given) in [
@@ -108,7 +108,7 @@ impl Eval {
                 bail!("{flag}: only for URDF arms (planar arms have the plane task and their tip at the last link's end)");
             }
         }
-        let model = Model::from_spec(&self.arm)?;
+        let model = crate::model::load_planar(&self.arm)?;
         let q = self.planar_q(&model)?;
         let at = BodyPoint::parse(&self.at, &model)?;
         let force = match &self.force {
@@ -188,7 +188,7 @@ impl Eval {
 
     /// A URDF arm: the chain to --tip, --q (moved to --target by damped least squares), the point LINK:X,Y,Z.
     fn evaluate_urdf(&self) -> anyhow::Result<Evaluation> {
-        let urdf = UrdfArm::from_spec(&self.arm, self.tip.as_deref())?;
+        let urdf = crate::model::load_spatial(&self.arm, self.tip.as_deref())?;
         let task = match self.task.as_deref() {
             Some("pose") => Task::Pose,
             _ => Task::Position,

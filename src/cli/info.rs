@@ -1,10 +1,9 @@
 //! `forcesweep info`: every GPU adapter visible here, with the limits that matter to the kernels; with `--arm`
-//! a URDF arm's chain instead.
+//! an arm instead (a spatial arm's chain, a planar arm's links).
 
 use clap::Args;
 
 use crate::gpu::{list_adapters, GpuOptions, NO_ADAPTER_HINT};
-use crate::model::urdf::UrdfArm;
 
 #[derive(Debug, Args)]
 pub struct Info {
@@ -13,8 +12,8 @@ pub struct Info {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
-    /// Print a URDF arm's chain (`panda` or a `.urdf` file): joints with types, axes, limits and damping, links
-    /// with their masses.
+    /// Print an arm: a spatial arm's chain (`panda`, a `.urdf` file) with its joints' types, axes, limits and
+    /// damping and its links' masses; a planar arm (`paper`, `paper:N`, a TOML file) as its TOML arm file.
     #[arg(long)]
     pub arm: Option<String>,
     /// With --arm: the tip link (default: the preset's, or the file's only leaf link).
@@ -25,8 +24,7 @@ pub struct Info {
 impl Info {
     pub fn run(self) -> anyhow::Result<()> {
         if let Some(spec) = &self.arm {
-            let arm = UrdfArm::from_spec(spec, self.tip.as_deref())?;
-            print!("{}", arm.text());
+            print!("{}", crate::model::load(spec, self.tip.as_deref())?.text());
             return Ok(());
         }
         let adapters = list_adapters(&self.gpu_opts)?;

@@ -1,12 +1,12 @@
 //! `forcesweep render`: a sweep's output directory to PNGs (one per measure, branch and point, and the J⁺ | J̄
-//! panel of ψ). Flags only; the drawing is [`crate::render::figures::draw_sweep_dir`].
+//! panel of ψ). Flags only; the drawing is [`crate::store::sweep_figures::draw_sweep_dir`].
 
 use std::path::PathBuf;
 
 use clap::Args;
 
 use super::DeviceArgs;
-use crate::render::figures::RenderOptions;
+use crate::store::sweep_figures::RenderOptions;
 
 #[derive(Debug, Args, Clone)]
 pub struct Render {

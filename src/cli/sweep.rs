@@ -9,7 +9,7 @@ use clap::Args;
 use super::render::StyleArgs;
 use super::DeviceArgs;
 use crate::gpu::GpuOptions;
-use crate::model::urdf::is_urdf_spec;
+use crate::model::is_spatial;
 use crate::store::manifold::manifold_to_dir;
 use crate::store::sweep::{shard_to_dir, sweep_to_dir, Png};
 use crate::sweep::config::{parse_direction, parse_pair, parse_range, GridCounts, SweepConfig};
@@ -150,7 +150,7 @@ impl Sweep {
     /// Whether the sweep is of a URDF arm: `--arm`, or else the `--config` file's `arm`, names one.
     fn is_spatial(&self) -> anyhow::Result<bool> {
         if let Some(a) = &self.arm {
-            return Ok(is_urdf_spec(a));
+            return Ok(is_spatial(a));
         }
         let Some(path) = &self.config else {
             return Ok(false);
@@ -160,7 +160,7 @@ impl Sweep {
             .ok()
             .and_then(|t| toml::from_str(&t).ok());
         Ok(table
-            .and_then(|t| t.get("arm").and_then(|a| a.as_str().map(is_urdf_spec)))
+            .and_then(|t| t.get("arm").and_then(|a| a.as_str().map(is_spatial)))
             .unwrap_or(false))
     }
 

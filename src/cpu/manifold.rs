@@ -392,11 +392,10 @@ pub const PRIMES: [u64; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 4
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::urdf::UrdfArm;
 
     fn panda(task: Task) -> Arm {
         Arm {
-            chain: UrdfArm::from_spec("panda", None).unwrap().chain,
+            chain: crate::model::load_spatial("panda", None).unwrap().chain,
             task,
         }
     }

@@ -41,7 +41,7 @@ pub use super::rounds::STEPS_PER_DISPATCH;
 use super::rounds::{run_rounds, RoundBuffers, RoundGroup, RoundParams};
 use super::Gpu;
 use crate::model::chain::Chain;
-use crate::model::urdf::UrdfArm;
+use crate::model::SpatialArm;
 use crate::sim::{Divergence, Sim, Trajectory};
 
 pub const SHADER: &str = include_str!("../../shaders/chain_rollout.wgsl");
@@ -218,7 +218,7 @@ pub fn trajectory_params(trajectory: &Trajectory<3>) -> (u32, [[f32; 4]; 4]) {
 /// reference; its forces, gains and q0 are per rollout, in [`GpuChainRolloutIn`]). The step of φ̇ is
 /// [`HESS_STEP_F32`], the planar kernel's (the f64 path's 1e-4 would drown in f32 rounding).
 pub fn params(
-    sim: &Sim<3, UrdfArm>,
+    sim: &Sim<3, SpatialArm>,
     rollouts: usize,
     traj_every: usize,
     traj_len: usize,

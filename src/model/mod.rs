@@ -11,13 +11,16 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::util::budget::MAX_ARM_LINKS;
-use crate::util::InputError;
 
 pub mod chain;
+pub mod load;
 pub mod random;
-pub mod urdf;
 
 pub use chain::{Chain, ChainPoint};
+pub use load::{
+    family, is_spatial, load, load_planar, load_spatial, names_file, recorded_spec, spec_beside,
+    AnyArm, Family, SpatialArm,
+};
 
 /// One rigid link, from its joint to the next joint.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -57,34 +60,6 @@ pub struct Model {
     pub payload: f64,
     /// Gravitational acceleration along −y (m/s²), finite (0 switches gravity off).
     pub gravity: f64,
-}
-
-/// Whether an arm argument names a file (a TOML or URDF arm) rather than a preset (`paper`, `paper:N`,
-/// `panda`).
-pub fn names_file(spec: &str) -> bool {
-    !(spec == "paper"
-        || spec.starts_with("paper:")
-        || urdf::preset_names().split(", ").any(|p| p == spec))
-}
-
-/// An arm argument read from a config file in `dir`: a relative file path is taken relative to the config's
-/// directory (so that a config repeats its run from any working directory); presets and absolute paths stay.
-pub fn spec_beside(dir: &Path, spec: &str) -> String {
-    if names_file(spec) && Path::new(spec).is_relative() && !dir.as_os_str().is_empty() {
-        dir.join(spec).display().to_string()
-    } else {
-        spec.to_string()
-    }
-}
-
-/// How a run's `config.toml` names its arm: a file arm as the copy written beside the config (`file`, e.g.
-/// `arm.toml`), a preset by its name.
-pub fn recorded_spec(spec: &str, file: &str) -> String {
-    if names_file(spec) {
-        file.to_string()
-    } else {
-        spec.to_string()
-    }
 }
 
 /// More links than the f64 paths take ([`MAX_ARM_LINKS`]), refused before anything is allocated for them.
@@ -311,36 +286,6 @@ impl Model {
         Model::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// Resolves an arm argument: `paper`, `paper:N`, or a path to a TOML file. Errors name the key `arm`; a URDF
-    /// arm (`panda`, a `.urdf` file) is refused here with the paths that take it ([`SPATIAL_ONLY_F64`]).
-    pub fn from_spec(spec: &str) -> anyhow::Result<Model> {
-        let err = |problem: String| InputError::new("arm", spec, problem);
-        if urdf::is_urdf_spec(spec) {
-            return Err(err(SPATIAL_ONLY_F64.into()).into());
-        }
-        if spec == "paper" {
-            return Ok(Model::paper());
-        }
-        if let Some(n) = spec.strip_prefix("paper:") {
-            let n: usize = n.parse().map_err(|_| {
-                err(format!(
-                    "N in paper:N must be a whole number ≥ 2, got {n:?}"
-                ))
-            })?;
-            return Model::paper_n(n).map_err(|e| err(e.to_string()).into());
-        }
-        let path = Path::new(spec);
-        if !path.exists() {
-            return Err(err(
-                "no such preset or file (presets: paper, paper:N; URDF arms: panda or a .urdf file; or a path to a \
-                 .toml arm file)"
-                    .into(),
-            )
-            .into());
-        }
-        Model::from_toml_file(path)
-    }
-
     /// The arm as a spatial chain (`chain`): n revolute joints about ẑ, link k's frame at joint k with its x axis
     /// along the link (joint k+1 at x = l_k), the centre of mass at x = l_c,k with the tensor diag(0, I_k, I_k) (a
     /// rod along x; only I_zz acts in the plane), the payload a point mass merged into the last body at x = l_n,
@@ -501,12 +446,12 @@ friction = 0.0
     #[test]
     fn presets() {
         assert_eq!(Model::paper().n(), 4);
-        assert_eq!(Model::from_spec("paper:7").unwrap().n(), 7);
-        assert!(Model::from_spec("paper:1").is_err());
-        assert!(Model::from_spec("paper:x").is_err());
+        assert_eq!(crate::model::load_planar("paper:7").unwrap().n(), 7);
+        assert!(crate::model::load_planar("paper:1").is_err());
+        assert!(crate::model::load_planar("paper:x").is_err());
         let e = format!(
             "{:#}",
-            Model::from_spec("/nonexistent/arm.toml").unwrap_err()
+            crate::model::load_planar("/nonexistent/arm.toml").unwrap_err()
         );
         assert!(e.contains("/nonexistent/arm.toml"), "{e}");
     }

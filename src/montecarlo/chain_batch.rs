@@ -5,7 +5,7 @@
 
 use indicatif::ProgressBar;
 
-use super::disturbance::{Disturbance, ForcePoint, SpatialArm};
+use super::disturbance::{Disturbance, ForcePoint, SpatialStudyArm};
 use super::outcome::{grouped, outcome_row, slot_trajectory, trajectory_name, KeyedTrajectory};
 use super::study::Study;
 use super::table::Row;
@@ -18,7 +18,7 @@ use crate::sim::step_at;
 /// Every rollout of `ds` in one kernel run (`save`: write the trajectories the study asks for).
 pub fn chain_batch(
     study: &Study,
-    s: &SpatialArm,
+    s: &SpatialStudyArm,
     ds: &[Disturbance],
     kernel: &ChainRolloutKernel,
     (bar, save): (&ProgressBar, bool),

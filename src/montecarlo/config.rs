@@ -519,7 +519,7 @@ struct StudyConfigFile {
 impl From<StudyConfigFile> for StudyConfig {
     fn from(f: StudyConfigFile) -> Self {
         // the keys a file leaves out default by the arm's family (a planar study's file is read as it always was)
-        let spatial = crate::model::urdf::is_urdf_spec(&f.arm);
+        let spatial = crate::model::is_spatial(&f.arm);
         let panda = f.arm == "panda";
         let planar =
             |t: Option<StudyTrajectory>| t.or(Some(StudyTrajectory::Planar(d_trajectory())));
@@ -648,7 +648,7 @@ impl StudyConfig {
 
     /// Whether the study's arm is a URDF arm.
     pub fn is_spatial(&self) -> bool {
-        crate::model::urdf::is_urdf_spec(&self.arm)
+        crate::model::is_spatial(&self.arm)
     }
 
     /// The keys only a planar arm's study takes, and the ones it needs.
@@ -759,18 +759,14 @@ impl StudyConfig {
     /// The study as its output's `config.toml` records it: a file arm named as the `arm.toml` written beside.
     pub fn recorded(&self) -> StudyConfig {
         StudyConfig {
-            arm: crate::model::recorded_spec(&self.arm, self.arm_file()),
+            arm: crate::model::recorded_spec(&self.arm),
             ..self.clone()
         }
     }
 
-    /// The name of the copy of a file arm beside the outputs: `arm.toml` (planar) or `arm.urdf`.
+    /// The name of the copy of a file arm beside the outputs (its loader's: `arm.toml`, `arm.urdf`).
     pub fn arm_file(&self) -> &'static str {
-        if self.is_spatial() {
-            "arm.urdf"
-        } else {
-            "arm.toml"
-        }
+        crate::model::load::loader(&self.arm).copy_name
     }
 
     /// The arm path of a study read from directory `dir`, taken relative to `dir`.

@@ -1,5 +1,5 @@
 //! What a study draws and holds per arm family: a [`Disturbance`] (where, how hard, which way, when), its
-//! [`ForcePoint`], the [`StudyArm`] with its templates ([`SpatialArm`] for URDF arms, with each link's
+//! [`ForcePoint`], the [`StudyArm`] with its templates ([`SpatialStudyArm`] for URDF arms, with each link's
 //! [`Segment`]), and the pieces of a rollout's simulation config that do not depend on the family.
 
 use glam::DVec3;
@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::config::StudyConfig;
 use crate::cpu::kinematics::BodyPoint;
-use crate::model::urdf::UrdfArm;
+use crate::model::SpatialArm;
 use crate::model::{ChainPoint, Model};
 use crate::sim::{ForceSpec, GainStep, Initial, OptimisePoint, Sim, SimConfig, TrajectorySpec};
 
@@ -80,14 +80,14 @@ impl Segment {
 #[derive(Clone)]
 pub enum StudyArm {
     Planar { model: Model, templates: Vec<Sim> },
-    Spatial(Box<SpatialArm>),
+    Spatial(Box<SpatialStudyArm>),
 }
 
 /// A URDF arm's study parts.
 #[derive(Clone)]
-pub struct SpatialArm {
-    pub arm: UrdfArm,
-    pub templates: Vec<Sim<3, UrdfArm>>,
+pub struct SpatialStudyArm {
+    pub arm: SpatialArm,
+    pub templates: Vec<Sim<3, SpatialArm>>,
     /// Each link's segment ([`Segment`]).
     pub segments: Vec<Segment>,
     /// The centre of the initial draws.

@@ -44,6 +44,6 @@ pub use report::{report, run_and_report, RunMode, RunRecord};
 pub use resume::run_study;
 pub use shard::{merge, shard_range};
 pub use strategy::{Strategy, StrategySpec};
-pub use study::{strategies, Disturbance, ForcePoint, Segment, SpatialArm, Study, StudyArm};
+pub use study::{strategies, Disturbance, ForcePoint, Segment, SpatialStudyArm, Study, StudyArm};
 pub use summary::{pairs, quantiles, summary, RatioHistogram, StudySummary, RATIO_BINS};
 pub use table::{column_values, columns, read_rows, rows_csv, rows_npy, Column, Row, Table};

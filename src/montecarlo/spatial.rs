@@ -1,4 +1,4 @@
-//! Studies of URDF arms: the resolved arm ([`SpatialArm`]: its templates, link segments and the centre of the
+//! Studies of URDF arms: the resolved arm ([`SpatialStudyArm`]: its templates, link segments and the centre of the
 //! initial draws), the disturbances drawn for it and the f64 simulation of each rollout.
 //!
 //! A disturbance's stream (seed, stream k) is drawn in this order: the initial configuration (each joint of the
@@ -15,12 +15,12 @@ use rand_chacha::ChaCha8Rng;
 
 use super::config::{StudyConfig, StudyTrajectory};
 use super::disturbance::{
-    onset_and_off, rollout_config, Disturbance, ForcePoint, Segment, SpatialArm,
+    onset_and_off, rollout_config, Disturbance, ForcePoint, Segment, SpatialStudyArm,
 };
 use super::strategy::Strategy;
 use crate::cpu::arm::Arm;
-use crate::model::urdf::UrdfArm;
 use crate::model::ChainPoint;
+use crate::model::SpatialArm;
 use crate::sim::{Sim, SimConfig, TrajectorySpec};
 use crate::util::InputError;
 
@@ -32,8 +32,8 @@ const Q0_DRAWS: usize = 10_000;
 pub fn resolve(
     mut cfg: StudyConfig,
     strategies: &[Strategy],
-) -> anyhow::Result<(StudyConfig, SpatialArm)> {
-    let arm = UrdfArm::from_spec(&cfg.arm, cfg.tip.as_deref()).map_err(|e| {
+) -> anyhow::Result<(StudyConfig, SpatialStudyArm)> {
+    let arm = crate::model::load_spatial(&cfg.arm, cfg.tip.as_deref()).map_err(|e| {
         let key = e.key;
         InputError::in_config(e.into(), key)
     })?;
@@ -84,7 +84,7 @@ pub fn resolve(
         .collect::<anyhow::Result<_>>()?;
     Ok((
         cfg,
-        SpatialArm {
+        SpatialStudyArm {
             arm,
             templates,
             segments,
@@ -95,7 +95,7 @@ pub fn resolve(
 }
 
 /// The chain and its position task, as the algorithms take them.
-fn chain_arm(arm: &UrdfArm) -> Arm {
+fn chain_arm(arm: &SpatialArm) -> Arm {
     use crate::sim::SimArm;
     arm.arm()
 }
@@ -118,10 +118,10 @@ fn sim_config(
 pub fn sim(
     cfg: &StudyConfig,
     st: &Strategy,
-    s: &SpatialArm,
+    s: &SpatialStudyArm,
     d: &Disturbance,
     optimised: bool,
-) -> anyhow::Result<Sim<3, UrdfArm>> {
+) -> anyhow::Result<Sim<3, SpatialArm>> {
     let ForcePoint::Spatial { point, .. } = d.at else {
         unreachable!("a spatial study's disturbances act at chain points");
     };
@@ -133,7 +133,7 @@ pub fn sim(
 /// Disturbance k of a spatial study from its stream `r` (the order in the module docs).
 pub fn disturbance(
     cfg: &StudyConfig,
-    s: &SpatialArm,
+    s: &SpatialStudyArm,
     k: usize,
     r: &mut ChaCha8Rng,
 ) -> anyhow::Result<Disturbance> {
@@ -196,7 +196,7 @@ fn direction(cone: Option<&super::config::Cone>, r: &mut ChaCha8Rng) -> DVec3 {
 
 /// q0 of a disturbance: the centre plus a draw of the spread per joint, projected onto the trajectory's start,
 /// redrawn until the projection converges within the joint limits.
-fn draw_q0(cfg: &StudyConfig, s: &SpatialArm, r: &mut ChaCha8Rng) -> anyhow::Result<Vec<f64>> {
+fn draw_q0(cfg: &StudyConfig, s: &SpatialStudyArm, r: &mut ChaCha8Rng) -> anyhow::Result<Vec<f64>> {
     let spread = cfg
         .initial
         .spread

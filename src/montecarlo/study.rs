@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::config::{BranchChoice, QFree, StudyConfig, StudyTrajectory};
 use super::disturbance::{onset_and_off, rollout_config};
-pub use super::disturbance::{Disturbance, ForcePoint, Segment, SpatialArm, StudyArm};
+pub use super::disturbance::{Disturbance, ForcePoint, Segment, SpatialStudyArm, StudyArm};
 use super::strategy::{resolve, Strategy};
 use crate::cpu::ik::{solve_last_two, Branch};
 use crate::cpu::kinematics::BodyPoint;
@@ -47,8 +47,8 @@ impl Study {
             study.disturbance(0)?;
             return Ok(study);
         }
-        let model =
-            Model::from_spec(&cfg.arm).map_err(|e| crate::util::InputError::in_config(e, "arm"))?;
+        let model = crate::model::load_planar(&cfg.arm)
+            .map_err(|e| crate::util::InputError::in_config(e, "arm"))?;
         let n = model.n();
         cfg.check(n)?;
         let strategies = strategies(&cfg);

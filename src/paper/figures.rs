@@ -11,13 +11,13 @@ use crate::cpu::kinematics::{jacobian, point_jacobian};
 use crate::cpu::measures::{psi, psi_f};
 use crate::render::canvas::{Canvas, HAlign, VAlign, BLACK, BLUE, GREY, LIGHT_GREY, ORANGE, RED};
 use crate::render::colormap::Colormap;
-use crate::render::figures::{map_panel, SweepDir};
 use crate::render::heatmap::{
     draw_colorbar, draw_heatmap_marked, fmt_num, HeatStyle, PlotRect, Renderer, Scale,
 };
 use crate::render::plots::{
     arm_extent, draw_arm, draw_lines, draw_polar, ArmStyle, Band, PolarCurve, Series, View,
 };
+use crate::store::sweep_figures::{map_panel, SweepDir};
 
 /// ψ, ψ_F(F₀) and ψ_F over 360 directions θ at configuration `q`.
 fn polar_case(

@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::render::figures::SweepDir;
+use crate::store::sweep_figures::SweepDir;
 
 /// Named numbers shown under a figure in index.html.
 pub type Numbers = Vec<(String, String)>;

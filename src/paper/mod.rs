@@ -9,11 +9,10 @@ use std::time::Instant;
 use crate::gpu::heatmap::HeatmapKernel;
 use crate::gpu::Gpu;
 use crate::render::colormap::Colormap;
-use crate::render::figures::{
-    draw_zoom_inset, map_figure, map_panel, pair_figure, MapPanel, SweepDir,
-};
+use crate::render::figures::{draw_zoom_inset, map_figure, pair_figure, MapPanel};
 use crate::render::heatmap::{HeatStyle, Renderer, Scale};
 use crate::store::sweep::write_sweep;
+use crate::store::sweep_figures::{map_panel, SweepDir};
 use crate::sweep::config::GridCounts;
 use crate::sweep::{FieldSelection, SweepConfig, SweepJob};
 use crate::util::budget::Needs;

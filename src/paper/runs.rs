@@ -6,9 +6,9 @@
 use std::path::Path;
 
 use super::index::{qfmt, Entry, Numbers};
-use crate::render::figures::SweepDir;
 use crate::render::heatmap::{Field, Renderer};
 use crate::sim::{run, Sim, SimConfig, SimResult};
+use crate::store::sweep_figures::SweepDir;
 
 /// How long the hold run is continued to find where it settles (it is still for 10⁻¹² rad from about 18 s).
 pub const BALANCE_RUN_S: f64 = 20.0;

@@ -10,7 +10,7 @@ use super::plots::{
     arm_extent, draw_arm, draw_lines, draw_spatial_arm, ArmStyle, Series, SpatialPose, View,
 };
 use crate::cpu::dynamics::lift;
-use crate::model::urdf::UrdfArm;
+use crate::model::SpatialArm;
 use crate::sim::{Sim, SimArm, SimResult};
 
 /// The state of a run nearest to time t (from its logged rows).
@@ -186,7 +186,7 @@ fn snapshot_times(res: &SimResult) -> Vec<(f64, String)> {
 }
 
 /// A URDF arm's pose at q and time t: its joints, the first force acting then, and the target.
-fn spatial_pose(sim: &Sim<3, UrdfArm>, q: &[f64], t: f64) -> SpatialPose {
+fn spatial_pose(sim: &Sim<3, SpatialArm>, q: &[f64], t: f64) -> SpatialPose {
     let fr = sim.arm.frames(q);
     let mut joints = vec![glam::DVec3::ZERO];
     joints.extend(fr.pos.iter().copied());
@@ -207,7 +207,7 @@ fn spatial_pose(sim: &Sim<3, UrdfArm>, q: &[f64], t: f64) -> SpatialPose {
 type Snapshot<'a> = (SpatialPose, String, Option<&'a crate::sim::Sample>);
 
 /// The snapshots of a URDF arm's run (at every switch, before it acts, and at the end).
-fn spatial_snapshots<'a>(sim: &Sim<3, UrdfArm>, res: &'a SimResult) -> Vec<Snapshot<'a>> {
+fn spatial_snapshots<'a>(sim: &Sim<3, SpatialArm>, res: &'a SimResult) -> Vec<Snapshot<'a>> {
     snapshot_times(res)
         .into_iter()
         .filter_map(|(ts, label)| {
@@ -270,7 +270,7 @@ fn spatial_views(c: &mut Canvas, poses: &[Snapshot]) {
 /// Fig. 11 of a URDF arm: ‖e‖(t) and s(t) with the switch times, and the arm at the switches and at the end in
 /// two orthographic views (x–z from the side, x–y from above), with the force arrow at A_F and the tip target.
 pub fn spatial_run_figure(
-    sim: &Sim<3, UrdfArm>,
+    sim: &Sim<3, SpatialArm>,
     res: &SimResult,
     title: &str,
     note: &str,
@@ -608,6 +608,18 @@ pub fn ratio_over_lengths_figure(rows: &[(f64, f64, f64)], note: &str) -> Canvas
 /// Fig. 13: two runs (without and with optimisation): ‖e‖(t) of both, and each arm's motion as snapshots.
 pub fn pair_runs_figure(runs: [(&Sim, &SimResult, &str); 2], title: &str, note: &str) -> Canvas {
     let mut c = Canvas::titled(1100, 900, title);
+    let colors = [RED, BLUE];
+    let tmax = pair_error_plot(&mut c, &runs, colors);
+    for (i, (sim, res, label)) in runs.iter().enumerate() {
+        pair_run_panel(&mut c, (sim, res, label), 550.0 * i as f32, colors[i], tmax);
+    }
+    c.footnote(note);
+    c
+}
+
+/// The top of Fig. 13: ‖e‖(t) of both runs, with the switch times and the motion's start and end marked and
+/// named. Returns the plot's last time.
+fn pair_error_plot(c: &mut Canvas, runs: &[(&Sim, &SimResult, &str); 2], colors: [Rgb; 2]) -> f64 {
     let series: Vec<(Vec<f64>, Vec<f64>)> = runs
         .iter()
         .map(|(_, r, _)| {
@@ -634,10 +646,9 @@ pub fn pair_runs_figure(runs: [(&Sim, &SimResult, &str); 2], title: &str, note: 
         x_range: (0.0, tmax.max(1e-3)),
         y_range: (0.0, ymax.max(1e-9)),
     };
-    let colors = [RED, BLUE];
     let s: Vec<Series> = series
         .iter()
-        .zip(&runs)
+        .zip(runs)
         .zip(colors)
         .map(|(((t, e), (_, _, label)), color)| Series {
             x: t,
@@ -654,7 +665,7 @@ pub fn pair_runs_figure(runs: [(&Sim, &SimResult, &str); 2], title: &str, note: 
     };
     let mut vl = switch_times(sim0);
     vl.extend(t0.into_iter().chain(t1));
-    draw_lines(&mut c, &r, &s, None, &vl, ("t (s)", "‖e‖ (m)"));
+    draw_lines(c, &r, &s, None, &vl, ("t (s)", "‖e‖ (m)"));
     let mut named: Vec<(f64, String)> = sim0
         .switches
         .iter()
@@ -674,74 +685,77 @@ pub fn pair_runs_figure(runs: [(&Sim, &SimResult, &str); 2], title: &str, note: 
             VAlign::Middle,
         );
     }
-    for (i, (sim, res, label)) in runs.iter().enumerate() {
-        let x0 = 550.0 * i as f32;
-        c.text(
-            &format!(
-                "{label}: max ‖e‖ = {} at t = {} s",
-                fmt_num(res.max_e_norm),
-                fmt_num(res.t_max_e_norm)
-            ),
-            x0 + 275.0,
-            392.0,
-            14.0,
-            colors[i],
-            HAlign::Center,
-            VAlign::Baseline,
+    tmax
+}
+
+/// One run's half of Fig. 13's bottom, from `x0`: its max ‖e‖, nine snapshots of the arm over [0, tmax] (the last
+/// in `color`), the tip's path and, for a line, its ends.
+fn pair_run_panel(
+    c: &mut Canvas,
+    (sim, res, label): (&Sim, &SimResult, &str),
+    x0: f32,
+    color: Rgb,
+    tmax: f64,
+) {
+    c.text(
+        &format!(
+            "{label}: max ‖e‖ = {} at t = {} s",
+            fmt_num(res.max_e_norm),
+            fmt_num(res.t_max_e_norm)
+        ),
+        x0 + 275.0,
+        392.0,
+        14.0,
+        color,
+        HAlign::Center,
+        VAlign::Baseline,
+    );
+    let times: Vec<f64> = (0..=8).map(|k| k as f64 * tmax / 8.0).collect();
+    let qs: Vec<Vec<f64>> = times.iter().filter_map(|&t| q_at(res, t)).collect();
+    let mut pts: Vec<Vector2<f64>> = Vec::new();
+    for q in &qs {
+        pts.extend(arm_extent(&sim.model, q, &style_at(sim, tmax, BLUE)));
+    }
+    if pts.is_empty() {
+        return;
+    }
+    let v = View::fit(x0 + 20.0, 410.0, 510.0, 440.0, &pts);
+    for (k, q) in qs.iter().enumerate() {
+        let last = k + 1 == qs.len();
+        let shade = 200 - (150 * k / qs.len().max(1)) as u8;
+        let mut st = style_at(
+            sim,
+            times[k.min(times.len() - 1)],
+            if last { color } else { [shade, shade, shade] },
         );
-        let times: Vec<f64> = (0..=8).map(|k| k as f64 * tmax / 8.0).collect();
-        let qs: Vec<Vec<f64>> = times.iter().filter_map(|&t| q_at(res, t)).collect();
-        let mut pts: Vec<Vector2<f64>> = Vec::new();
-        for q in &qs {
-            pts.extend(arm_extent(&sim.model, q, &style_at(sim, tmax, BLUE)));
+        st.width = if last { 4.0 } else { 2.0 };
+        if !last {
+            st.force = None;
+            st.target = None;
         }
-        if pts.is_empty() {
-            continue;
-        }
-        let v = View::fit(x0 + 20.0, 410.0, 510.0, 440.0, &pts);
-        for (k, q) in qs.iter().enumerate() {
-            let last = k + 1 == qs.len();
-            let shade = 200 - (150 * k / qs.len().max(1)) as u8;
-            let mut st = style_at(
-                sim,
-                times[k.min(times.len() - 1)],
-                if last {
-                    colors[i]
-                } else {
-                    [shade, shade, shade]
-                },
+        draw_arm(c, &v, &sim.model, q, &st);
+    }
+    let path: Vec<(f32, f32)> = res
+        .rows
+        .iter()
+        .map(|row| v.px(Vector2::new(row.x[0], row.x[1])))
+        .collect();
+    c.polyline(&path, 1.5, ORANGE, false);
+    if let crate::sim::Trajectory::Line { .. } = sim.trajectory {
+        let ends = [(0.0, "start"), (sim.trajectory.end(), "end")];
+        for (t, what) in ends {
+            let p = sim.trajectory.at(t).x;
+            let (px, py) = v.px(Vector2::new(p[0], p[1]));
+            c.circle(px, py, 4.0, Some(ORANGE), Some((1.0, BLACK)));
+            c.text(
+                what,
+                px,
+                py - 14.0,
+                12.0,
+                ORANGE,
+                HAlign::Center,
+                VAlign::Baseline,
             );
-            st.width = if last { 4.0 } else { 2.0 };
-            if !last {
-                st.force = None;
-                st.target = None;
-            }
-            draw_arm(&mut c, &v, &sim.model, q, &st);
-        }
-        let path: Vec<(f32, f32)> = res
-            .rows
-            .iter()
-            .map(|row| v.px(Vector2::new(row.x[0], row.x[1])))
-            .collect();
-        c.polyline(&path, 1.5, ORANGE, false);
-        if let crate::sim::Trajectory::Line { .. } = sim.trajectory {
-            let ends = [(0.0, "start"), (sim.trajectory.end(), "end")];
-            for (t, what) in ends {
-                let p = sim.trajectory.at(t).x;
-                let (px, py) = v.px(Vector2::new(p[0], p[1]));
-                c.circle(px, py, 4.0, Some(ORANGE), Some((1.0, BLACK)));
-                c.text(
-                    what,
-                    px,
-                    py - 14.0,
-                    12.0,
-                    ORANGE,
-                    HAlign::Center,
-                    VAlign::Baseline,
-                );
-            }
         }
     }
-    c.footnote(note);
-    c
 }

@@ -298,8 +298,7 @@ impl SimConfig<3> {
     /// 50 N pushing on `panda_link4` (at its frame's origin, along +y, across the arm's plane) from 0.2 s,
     /// k_g = −20 from 1.5 s, 3 s; J̄, the default gains.
     pub fn panda_hold() -> SimConfig<3> {
-        let panda =
-            crate::model::urdf::UrdfArm::from_spec("panda", None).expect("the Panda preset loads");
+        let panda = crate::model::load_spatial("panda", None).expect("the Panda preset loads");
         let arm = crate::cpu::arm::Arm {
             chain: panda.chain,
             task: crate::cpu::arm::Task::Position,
@@ -347,7 +346,7 @@ impl AnySimConfig {
         let spatial = table
             .get("arm")
             .and_then(|a| a.as_str())
-            .is_some_and(crate::model::urdf::is_urdf_spec);
+            .is_some_and(crate::model::is_spatial);
         Ok(if spatial {
             AnySimConfig::Spatial(SimConfig::from_toml(text, origin)?)
         } else {

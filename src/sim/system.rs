@@ -3,7 +3,7 @@
 //! times at which the run samples its state.
 //!
 //! `Sim<D, A>` holds either arm family: a planar [`Model`] (D = 2, the default; [`Sim::new`]) or a
-//! [`UrdfArm`] (D = 3; [`Sim::new_spatial`]), through [`SimArm`], which says how the family reads its points
+//! [`SpatialArm`] (D = 3; [`Sim::new_spatial`]), through [`SimArm`], which says how the family reads its points
 //! and its initial state. The algorithms see the resolved [`Arm`] only.
 
 use anyhow::{bail, Context};
@@ -18,7 +18,7 @@ use crate::cpu::dynamics::PointForce;
 use crate::cpu::ik::{damped_least_squares, solve_last_two, Branch};
 use crate::cpu::inverse::Inverse;
 use crate::cpu::kinematics::BodyPoint;
-use crate::model::urdf::UrdfArm;
+use crate::model::SpatialArm;
 use crate::model::{ChainPoint, Model};
 use crate::util::InputError;
 
@@ -56,7 +56,7 @@ impl SimArm<2> for Model {
     type Point = BodyPoint;
 
     fn load(cfg: &SimConfig) -> anyhow::Result<Model> {
-        Model::from_spec(&cfg.arm).map_err(|e| InputError::in_config(e, "arm"))
+        crate::model::load_planar(&cfg.arm).map_err(|e| InputError::in_config(e, "arm"))
     }
 
     fn arm(&self) -> Arm {
@@ -72,12 +72,12 @@ impl SimArm<2> for Model {
     }
 }
 
-impl SimArm<3> for UrdfArm {
+impl SimArm<3> for SpatialArm {
     type Point = ChainPoint;
 
-    fn load(cfg: &SimConfig<3>) -> anyhow::Result<UrdfArm> {
+    fn load(cfg: &SimConfig<3>) -> anyhow::Result<SpatialArm> {
         // the error names its own key: `arm` (the file) or `tip`
-        UrdfArm::from_spec(&cfg.arm, cfg.tip.as_deref()).map_err(|e| {
+        crate::model::load_spatial(&cfg.arm, cfg.tip.as_deref()).map_err(|e| {
             let key = e.key;
             InputError::in_config(e.into(), key)
         })
@@ -157,9 +157,9 @@ impl Sim {
     }
 }
 
-impl Sim<3, UrdfArm> {
+impl Sim<3, SpatialArm> {
     /// A URDF arm's simulation.
-    pub fn new_spatial(cfg: &SimConfig<3>) -> anyhow::Result<Sim<3, UrdfArm>> {
+    pub fn new_spatial(cfg: &SimConfig<3>) -> anyhow::Result<Sim<3, SpatialArm>> {
         Sim::build(cfg)
     }
 }

@@ -113,12 +113,11 @@ fn text_of(v: &[f64]) -> String {
         .join(",")
 }
 
-/// `config.toml`, and the URDF beside it when the arm is a file.
+/// `config.toml`, and the arm beside it when the arm is a file (its loader's copy).
 fn write_inputs(job: &ManifoldJob, dir: &Path) -> anyhow::Result<()> {
     if crate::model::names_file(&job.arm_spec) {
-        let bytes = std::fs::read(&job.arm_spec)
-            .map_err(|e| anyhow::anyhow!("--arm {}: cannot read: {e}", job.arm_spec))?;
-        write_atomic(&dir.join("arm.urdf"), &bytes)?;
+        let loader = crate::model::load::loader(&job.arm_spec);
+        write_atomic(&dir.join(loader.copy_name), &(loader.copy)(&job.arm_spec)?)?;
     }
     write_atomic(&dir.join("config.toml"), job.config.to_toml()?.as_bytes())
 }

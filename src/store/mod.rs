@@ -10,6 +10,7 @@ pub mod eval;
 pub mod manifold;
 pub mod sim;
 pub mod sweep;
+pub mod sweep_figures;
 
 use crate::gpu::sweep::SweepKernel;
 use crate::gpu::Gpu;
@@ -128,9 +129,9 @@ pub fn render_to_dir(
     dir: &std::path::Path,
     out: &std::path::Path,
     gpu: Option<&Gpu>,
-    opts: &crate::render::figures::RenderOptions,
+    opts: &crate::store::sweep_figures::RenderOptions,
     overwrite: bool,
 ) -> anyhow::Result<Vec<std::path::PathBuf>> {
     check_render_out(dir, out, overwrite)?;
-    crate::render::figures::draw_sweep_dir(dir, out, gpu, opts)
+    crate::store::sweep_figures::draw_sweep_dir(dir, out, gpu, opts)
 }

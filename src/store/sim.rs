@@ -17,7 +17,7 @@ use crate::cpu::ik::{Axis, Grid};
 use crate::cpu::kinematics::BodyPoint;
 use crate::gpu::heatmap::HeatmapKernel;
 use crate::gpu::Gpu;
-use crate::model::urdf::UrdfArm;
+use crate::model::SpatialArm;
 use crate::model::{ChainPoint, Model};
 use crate::render::heatmap::{Field, Renderer};
 use crate::render::simfig::{pair_runs_figure, path_figure, run_figure, spatial_run_figure};
@@ -76,14 +76,14 @@ impl RunFigures<2> for Model {
     }
 }
 
-impl RunFigures<3> for UrdfArm {
+impl RunFigures<3> for SpatialArm {
     type SummaryPoint = ChainPoint;
     fn summary_point(p: &ChainPoint) -> ChainPoint {
         *p
     }
     fn write_figures(
         cfg: &SimConfig<3>,
-        w: &Written<3, UrdfArm>,
+        w: &Written<3, SpatialArm>,
         dir: &Path,
         _: Option<&Gpu>,
     ) -> anyhow::Result<()> {
@@ -122,7 +122,7 @@ pub fn write_runs(
                 written.push((name.clone(), w));
             }
             AnySimConfig::Spatial(c) => {
-                let w = write_run_of::<3, UrdfArm>(c, &d, every, gpu, png)?;
+                let w = write_run_of::<3, SpatialArm>(c, &d, every, gpu, png)?;
                 report(name, &w);
             }
         }
@@ -273,8 +273,8 @@ pub fn write_run_of<const D: usize, A: RunFigures<D>>(
     Ok(w)
 }
 
-/// Writes the arm of `cfg` into `dir` when it is a file (`arm.toml` for a planar arm, the URDF's bytes as
-/// `arm.urdf`) and returns the config naming that copy; a preset stays as it is.
+/// Writes the arm of `cfg` into `dir` when it is a file (its loader's copy: `arm.toml` for a planar arm, the
+/// URDF's bytes as `arm.urdf`) and returns the config naming that copy; a preset stays as it is.
 fn write_arm_beside<const D: usize>(
     cfg: &SimConfig<D>,
     dir: &Path,
@@ -282,14 +282,9 @@ fn write_arm_beside<const D: usize>(
     if !crate::model::names_file(&cfg.arm) {
         return Ok(cfg.clone());
     }
-    let (name, bytes) = if crate::model::urdf::is_urdf_spec(&cfg.arm) {
-        let bytes = std::fs::read(&cfg.arm)
-            .map_err(|e| anyhow::anyhow!("arm: {}: cannot read: {e}", cfg.arm))?;
-        ("arm.urdf", bytes)
-    } else {
-        let model = Model::from_spec(&cfg.arm).map_err(|e| InputError::in_config(e, "arm"))?;
-        ("arm.toml", model.to_toml().into_bytes())
-    };
+    let loader = crate::model::load::loader(&cfg.arm);
+    let name = loader.copy_name;
+    let bytes = (loader.copy)(&cfg.arm).map_err(|e| InputError::in_config(e, "arm"))?;
     write_atomic(&dir.join(name), &bytes)?;
     Ok(SimConfig {
         arm: name.to_string(),

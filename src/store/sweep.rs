@@ -11,7 +11,7 @@ use anyhow::{bail, Context};
 use npyz::WriterBuilder;
 
 use crate::gpu::Gpu;
-use crate::render::figures::{draw_sweep_dir, RenderOptions};
+use crate::store::sweep_figures::{draw_sweep_dir, RenderOptions};
 use crate::sweep::budget::SweepSize;
 use crate::sweep::shard::{check_shards, merge_stats, Shard, SweepShard, CANDIDATES};
 use crate::sweep::summary::SweepInput;

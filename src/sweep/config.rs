@@ -352,7 +352,7 @@ impl SweepConfig {
     /// one resolved (every point listed, the defaults written out), as `config.toml` records it.
     pub fn resolve(&self) -> anyhow::Result<SweepJob> {
         let arm_spec = self.arm.clone().unwrap_or_else(|| "paper".into());
-        let model = Model::from_spec(&arm_spec)?;
+        let model = crate::model::load_planar(&arm_spec)?;
         let n = model.n();
         if n < 3 {
             return Err(InputError::new(
@@ -403,7 +403,7 @@ impl SweepConfig {
         spec.validate()?;
         let config = SweepConfig {
             // a file arm is recorded as the copy written beside the config (`arm.toml`)
-            arm: Some(crate::model::recorded_spec(&arm_spec, "arm.toml")),
+            arm: Some(crate::model::recorded_spec(&arm_spec)),
             target: Some(target),
             at: spec
                 .points

@@ -67,7 +67,7 @@ pub struct SpatialReport {
 /// cycling through 3…9, the pose task on every third chain of 6 joints or more), ranges [−π, π] (revolute) or
 /// [−0.3, 0.3] m (prismatic) where the URDF gives none.
 pub fn cases(seed: u64, chains: usize) -> Vec<(String, Arm, Vec<[f64; 2]>)> {
-    let panda = crate::model::urdf::UrdfArm::from_spec("panda", None)
+    let panda = crate::model::load_spatial("panda", None)
         .expect("the built-in Panda parses")
         .chain;
     let mut out = Vec::new();

@@ -3,7 +3,6 @@
 //! and damping; and the Panda.
 
 use forcesweep::model::chain::{Chain, ChainPoint, JointKind};
-use forcesweep::model::urdf::UrdfArm;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -11,7 +10,9 @@ use rand_chacha::ChaCha8Rng;
 pub use forcesweep::model::random::{chain as random_chain, unit3};
 
 pub fn panda() -> Chain {
-    UrdfArm::from_spec("panda", None).unwrap().chain
+    forcesweep::model::load_spatial("panda", None)
+        .unwrap()
+        .chain
 }
 
 pub fn random_q(r: &mut ChaCha8Rng, chain: &Chain) -> Vec<f64> {

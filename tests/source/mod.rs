@@ -41,6 +41,26 @@ pub fn sources() -> Vec<Source> {
         .collect()
 }
 
+/// Every `.wgsl` file under `shaders/`, sorted by path, with comments blanked (module: the file's stem).
+#[allow(dead_code)] // the structure tests that read shaders use it
+pub fn shaders() -> Vec<Source> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "wgsl"))
+        .collect();
+    files.sort();
+    files
+        .into_iter()
+        .map(|path| Source {
+            code: blank_comments_and_strings(&std::fs::read_to_string(&path).unwrap()),
+            module: path.file_stem().unwrap().to_string_lossy().into_owned(),
+            path,
+        })
+        .collect()
+}
+
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(dir).unwrap() {
         let p = e.unwrap().path();

@@ -12,7 +12,6 @@ use serde::{Deserialize, Serialize};
 use super::coverage::{self, AxisRecord, CoverageRecord};
 use crate::cpu::arm::{parse_link_point, Arm, Task};
 use crate::model::chain::ChainPoint;
-use crate::model::urdf::UrdfArm;
 use crate::spec::manifold::{ManifoldSpec, Newton};
 use crate::sweep::budget::ManifoldSize;
 use crate::sweep::config::GridCounts;
@@ -243,7 +242,7 @@ impl ManifoldConfig {
             .arm
             .clone()
             .ok_or_else(|| InputError::new("arm", "", "give a URDF arm (panda or FILE.urdf)"))?;
-        let urdf = UrdfArm::from_spec(&arm_spec, self.tip.as_deref())?;
+        let urdf = crate::model::load_spatial(&arm_spec, self.tip.as_deref())?;
         let (task, target, rot) = match (self.target, self.target_pose) {
             (Some(_), Some(p)) => {
                 return Err(InputError::new(
@@ -504,7 +503,7 @@ impl ManifoldConfig {
         fields: &FieldSelection,
     ) -> ManifoldConfig {
         ManifoldConfig {
-            arm: Some(crate::model::recorded_spec(arm_spec, "arm.urdf")),
+            arm: Some(crate::model::recorded_spec(arm_spec)),
             tip: self.tip.clone(),
             target: self.target,
             target_pose: self.target_pose,

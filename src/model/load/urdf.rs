@@ -18,11 +18,12 @@ use std::collections::HashMap;
 
 use glam::{DAffine3, DMat3, DVec3};
 
-use super::chain::{Chain, Joint, JointKind, Limits, LinkFrame, RigidInertia};
+use super::{Loader, Read, SpatialArm};
+use crate::model::chain::{Chain, Joint, JointKind, Limits, LinkFrame, RigidInertia};
 use crate::util::InputError;
 
 /// The Franka Emika Panda of example-robot-data 6.0.0 (`robots/panda.urdf`, licence in `robots/panda.LICENSE`).
-pub const PANDA_URDF: &str = include_str!("../../robots/panda.urdf");
+pub const PANDA_URDF: &str = include_str!("../../../robots/panda.urdf");
 
 /// The URDF presets: name, text and default tip link.
 pub const PRESETS: [(&str, &str, &str); 1] = [("panda", PANDA_URDF, "panda_hand")];
@@ -30,108 +31,49 @@ pub const PRESETS: [(&str, &str, &str); 1] = [("panda", PANDA_URDF, "panda_hand"
 /// Standard gravity of URDF arms (m/s², along −z).
 pub const GRAVITY: f64 = 9.81;
 
-/// An arm loaded from URDF: where it came from, its root link and the chain to its tip.
-#[derive(Debug, Clone, PartialEq)]
-pub struct UrdfArm {
-    /// The preset name or the file as given.
-    pub source: String,
-    pub root: String,
-    pub chain: Chain,
-}
+/// The URDF format: the presets and `.urdf` files.
+pub const LOADER: Loader = Loader {
+    format: "URDF",
+    presets: &["panda"],
+    claims: is_spatial,
+    copy_name: "arm.urdf",
+    copy: |spec| {
+        std::fs::read(spec).map_err(|e| anyhow::anyhow!("arm: {spec}: cannot read: {e}"))
+    },
+    read: Read::Spatial(from_spec),
+};
 
-/// Whether an `--arm` value names a URDF arm (a preset or a `.urdf` file) rather than a planar one.
-pub fn is_urdf_spec(spec: &str) -> bool {
+/// Whether an `--arm` value names a URDF arm (a preset or a `.urdf` file).
+fn is_spatial(spec: &str) -> bool {
     PRESETS.iter().any(|p| p.0 == spec) || spec.to_ascii_lowercase().ends_with(".urdf")
 }
 
-/// The URDF presets' names, for messages.
-pub fn preset_names() -> String {
-    PRESETS.map(|p| p.0).join(", ")
+/// Loads a preset (`panda`) or a `.urdf` file, with the chain ending at `tip` (the preset's default tip, or for a
+/// file the only leaf link, when `None`).
+fn from_spec(spec: &str, tip: Option<&str>) -> Result<SpatialArm, InputError> {
+    if let Some((_, text, default_tip)) = PRESETS.iter().find(|p| p.0 == spec) {
+        return from_str(text, spec, Some(tip.unwrap_or(default_tip)));
+    }
+    let text = std::fs::read_to_string(spec)
+        .map_err(|e| InputError::new("arm", spec, format!("cannot read the URDF file: {e}")))?;
+    from_str(&text, spec, tip)
 }
 
-impl UrdfArm {
-    /// Loads a preset (`panda`) or a `.urdf` file, with the chain ending at `tip` (the preset's default tip, or
-    /// for a file the only leaf link, when `None`).
-    pub fn from_spec(spec: &str, tip: Option<&str>) -> Result<UrdfArm, InputError> {
-        if let Some((_, text, default_tip)) = PRESETS.iter().find(|p| p.0 == spec) {
-            return UrdfArm::from_str(text, spec, Some(tip.unwrap_or(default_tip)));
-        }
-        let text = std::fs::read_to_string(spec)
-            .map_err(|e| InputError::new("arm", spec, format!("cannot read the URDF file: {e}")))?;
-        UrdfArm::from_str(&text, spec, tip)
-    }
-
-    /// Parses URDF text; `source` names it in errors.
-    pub fn from_str(text: &str, source: &str, tip: Option<&str>) -> Result<UrdfArm, InputError> {
-        let robot = urdf_rs::read_from_string(text).map_err(|e| {
-            InputError::new("arm", source, format!("not a readable URDF file: {e}"))
-        })?;
-        let tree = Tree::new(&robot, source)?;
-        let tip = match tip {
-            Some(t) => t.to_string(),
-            None => tree.only_leaf()?,
-        };
-        let chain = tree.chain(&tip)?;
-        Ok(UrdfArm {
-            source: source.to_string(),
-            root: tree.root.clone(),
-            chain,
-        })
-    }
-}
-
-impl UrdfArm {
-    /// The chain as `forcesweep info --arm` prints it: the joints in q order with their types, axes, limits and
-    /// damping, and every link with its body and mass.
-    pub fn text(&self) -> String {
-        let c = &self.chain;
-        let g = c.gravity;
-        let mut s = format!(
-            "{} ({}): {} moving joints from {} to the tip {}; gravity ({}, {}, {}) m/s²\njoints (q order; axes in \
-             the joint frame):\n",
-            c.name,
-            self.source,
-            c.n(),
-            self.root,
-            c.tip,
-            g.x,
-            g.y,
-            g.z
-        );
-        for (k, j) in c.joints.iter().enumerate() {
-            s += &format!("  q{:<3}{:<22}{}\n", k + 1, j.name, joint_text(j));
-        }
-        s += "links:\n";
-        for l in &c.links {
-            let place = match (l.body, l.on_chain) {
-                (None, _) => "fixed to the world".to_string(),
-                (Some(b), true) => format!("moves with q{} ({})", b + 1, c.joints[b].name),
-                (Some(b), false) => format!("off the chain, rigidly on q{}'s body", b + 1),
-            };
-            s += &format!("  {:<24}{:>10.6} kg   {place}\n", l.name, l.mass);
-        }
-        s + &format!("moving mass {:.6} kg\n", c.moving_mass())
-    }
-}
-
-fn joint_text(j: &Joint) -> String {
-    let (kind, unit) = match (j.kind, j.continuous) {
-        (JointKind::Prismatic, _) => ("prismatic", ("m", "m/s", "N")),
-        (_, true) => ("continuous", ("rad", "rad/s", "N·m")),
-        _ => ("revolute", ("rad", "rad/s", "N·m")),
+/// Parses URDF text; `source` names it in errors.
+pub fn from_str(text: &str, source: &str, tip: Option<&str>) -> Result<SpatialArm, InputError> {
+    let robot = urdf_rs::read_from_string(text)
+        .map_err(|e| InputError::new("arm", source, format!("not a readable URDF file: {e}")))?;
+    let tree = Tree::new(&robot, source)?;
+    let tip = match tip {
+        Some(t) => t.to_string(),
+        None => tree.only_leaf()?,
     };
-    let a = j.axis;
-    let limits = match j.limits {
-        Some(l) => format!(
-            "limits [{}, {}] {}, {} {}, {} {}",
-            l.lower, l.upper, unit.0, l.velocity, unit.1, l.effort, unit.2
-        ),
-        None => "no position limits".into(),
-    };
-    format!(
-        "{kind:<11} axis [{:.4}, {:.4}, {:.4}]   {limits}   damping {}",
-        a.x, a.y, a.z, j.damping
-    )
+    let chain = tree.chain(&tip)?;
+    Ok(SpatialArm {
+        source: source.to_string(),
+        root: tree.root.clone(),
+        chain,
+    })
 }
 
 /// URDF rpy as a rotation: R_z(yaw) R_y(pitch) R_x(roll).
