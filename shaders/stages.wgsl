@@ -138,7 +138,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         arm[k] = c.links[k];
     }
     arm_payload = c.payload;
-    // the results go straight to the output buffer, which the host creates zeroed
+    // the results go straight to the output buffer, which the host fills with NaN first (poisoned): each stage
+    // writes every output its test reads
     let cs = trig(joints(c.q));
     switch SP.stage {
         case STAGE_KINEMATICS: {

@@ -480,12 +480,8 @@ impl<'g> ChainRolloutKernel<'g> {
         let in_buf = init("chain probe inputs", bytemuck::cast_slice(inputs), storage);
         let state_buf = init("chain probe states", bytemuck::cast_slice(&states), storage);
         let size = (inputs.len() * PROBE_FLOATS as usize * 4) as u64;
-        let out_buf = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("chain probe results"),
-            size,
-            usage: storage | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
+        // poisoned: an output the stage forgets to write reads back as NaN
+        let out_buf = gpu.poisoned_output("chain probe results", size);
         let layout = pipeline.get_bind_group_layout(0);
         let bind = gpu.bind_buffers(
             "chain probe",

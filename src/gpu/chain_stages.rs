@@ -147,12 +147,8 @@ impl<'g> ChainStageKernel<'g> {
             wgpu::BufferUsages::STORAGE,
         );
         let size = (cases.len() * std::mem::size_of::<GpuChainStageOut>()) as u64;
-        let out_buf = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("chain stage results"),
-            size,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
+        // poisoned: an output the stage forgets to write reads back as NaN
+        let out_buf = gpu.poisoned_output("chain stage results", size);
         let staging = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("chain stage readback"),
             size,

@@ -330,6 +330,20 @@ impl Gpu {
             .collect()
     }
 
+    /// An output buffer of a test entry point (`STORAGE | COPY_SRC`, `size` bytes, a multiple of 4), filled with
+    /// the f32 quiet NaN before the dispatch, so that an output the kernel forgets to write reads back as NaN (or,
+    /// in a u32 field, as 0x7fc00000) and fails its test instead of passing as a zero.
+    pub fn poisoned_output(&self, label: &str, size: u64) -> wgpu::Buffer {
+        use wgpu::util::DeviceExt;
+        let words = vec![f32::NAN.to_bits(); (size / 4) as usize];
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::cast_slice(&words),
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            })
+    }
+
     /// A bind group of `buffers` at bindings 0, 1, … of group 0 of `pipeline_layout`; `what` names it in errors.
     pub fn bind_buffers(
         &self,

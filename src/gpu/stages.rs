@@ -33,7 +33,7 @@ pub enum Stage {
     Coriolis = 5,
     /// `accel`: q̈ in `vec`, ok.
     Dynamics = 6,
-    /// `reference`: `small` [x, ẋ], [ẍ].
+    /// `reference`: `small` \[x, ẋ\], \[ẍ\].
     Reference = 7,
 }
 
@@ -189,12 +189,8 @@ impl<'g> StageKernel<'g> {
             usage: wgpu::BufferUsages::STORAGE,
         });
         let size = (cases.len() * std::mem::size_of::<GpuStageOut>()) as u64;
-        let out_buf = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("stage results"),
-            size,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
+        // poisoned: an output the stage forgets to write reads back as NaN
+        let out_buf = gpu.poisoned_output("stage results", size);
         let staging = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("stage readback"),
             size,
