@@ -3,7 +3,7 @@
 //!
 //! - **Task error** ([`task_error`]): e = x_d − x(q) for the position task (m = 3), stacked with
 //!   e_R = ½ vee(R_d Rᵀ − R R_dᵀ) for the pose task (m = 6; R the tip frame's world rotation, vee the vector of a
-//!   skew matrix, vee([w]ₓ) = w). With R_d Rᵀ = Rot(u, θ), e_R = sin θ · u: zero exactly where R = R_d within a
+//!   skew matrix, vee(\[w\]ₓ) = w). With R_d Rᵀ = Rot(u, θ), e_R = sin θ · u: zero exactly where R = R_d within a
 //!   half turn, and to first order the rotation the tip's angular velocity ω = J_ω q̇ has to make, so the angular
 //!   rows of J are its Jacobian. The rotation residual is θ = atan2(‖e_R‖, (tr(R_d Rᵀ) − 1)/2).
 //! - **Newton step** ([`newton_step`]): on the solved joints S only, q_S ← q_S + J_Sᵀ (J_S J_Sᵀ + λ² I)⁻¹ e(q),
@@ -20,7 +20,7 @@
 //!   ψ̄ = σ_max(J̄ᵀ J_Fᵀ), ψ_F⁺ = ‖J⁺ᵀ J_Fᵀ F̃₀‖, ψ̄_F = ‖J̄ᵀ J_Fᵀ F̃₀‖ and s = σ_max(J H⁻¹ J_Fᵀ), computed with the
 //!   functions of [`crate::cpu::measures::evaluate_arm`] (so they are its numbers). For the pose task J and J#
 //!   are those of the 6-row task, and ψ, ψ_F, s are of the **translational 3×3 block** (the first three rows of
-//!   J#ᵀ J_Fᵀ and J H⁻¹ J_Fᵀ: forces to forces, forces to linear accelerations; `shared/spatial.md`), as `eval`
+//!   J#ᵀ J_Fᵀ and J H⁻¹ J_Fᵀ: forces to forces, forces to linear accelerations; `docs/math.md#dynamic-force-sensitivity`), as `eval`
 //!   reports them.
 //! - **Refine** ([`refine`]): from a sample's q, the free joints fixed, Newton steps on the solved joints with a
 //!   small damping ([`REFINE_DAMPING`]) until ‖e‖ ≤ [`REFINE_TOL`], then the measures again in f64.

@@ -1,6 +1,6 @@
 //! The one rigid-body model every f64 algorithm runs on: a serial chain of revolute and prismatic joints from a
-//! base fixed to the world to a tip frame (`shared/spatial.md`, "Frames and the chain"). Planar arms
-//! ([`super::Model::chain`]) and URDF arms ([`super::urdf`]) are both converted into it.
+//! base fixed to the world to a tip frame (`docs/math.md#spatial-chains`). Planar arms
+//! ([`super::Model::chain`]) and URDF arms ([`super::load::urdf`]) are both converted into it.
 //!
 //! Conventions:
 //! - **Bodies.** Body k is everything that moves rigidly with joint k (its URDF link, the links merged into it

@@ -16,7 +16,7 @@
 //! and its disturbances), [`disturbance`] (what a study draws and holds per arm family), [`table`] (the rows and their one column table), [`batch`] (running a batch on the
 //! GPU or the f64 path), [`chain_batch`] (a URDF arm's batch on the GPU), [`outcome`] (a GPU rollout's row, saved trajectories' text), [`summary`](mod@summary) (quantiles, pairs, the ratio's histogram and map, `summary.json`),
 //! [`strategy`] (the strategies compared), [`spatial`] (studies of URDF arms: their draws and simulations), [`output`] (the output directory and the figures), [`resume`]
-//! (resumable runs), [`run`] (`run.json`), [`report`] (a run from the command line and its report) and [`shard`]
+//! (resumable runs), [`run`] (`run.json`), [`mod@report`] (a run from the command line and its report) and [`shard`]
 //! (shards and merging them).
 
 pub mod batch;

@@ -19,7 +19,7 @@ pub struct Projection {
     pub title: String,
     /// A second line under the title (what the projection takes the least over).
     pub subtitle: String,
-    /// Row-major [count_a][count_b] (the first free joint along x), NaN where no sample is in 𝒜.
+    /// Row-major \[count_a\]\[count_b\] (the first free joint along x), NaN where no sample is in 𝒜.
     pub field: Field,
     pub xlabel: String,
     pub ylabel: String,

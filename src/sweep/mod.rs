@@ -1,6 +1,6 @@
 //! The sweep driver shared by `forcesweep sweep`, `paper`, `validate` and `bench`: a grid over the redundant
 //! space is cut into chunks, each chunk is computed by a [`ChunkEngine`] (the WGSL kernel of
-//! [`crate::gpu::sweep`], or the f64 reference of [`reference`]) into one field-major f32 block, and the block is
+//! [`crate::gpu::sweep`], or the f64 reference of [`mod@reference`]) into one field-major f32 block, and the block is
 //! streamed into the exact reductions of [`reduce`] and into [`ChunkSink`]s (the `.npy` writers of [`fields`]).
 //! Memory stays bounded by the chunk size whatever the grid size. The driver never names the GPU: whoever calls
 //! it picks the engine.

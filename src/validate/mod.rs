@@ -1,5 +1,5 @@
 //! GPU-vs-f64 validation, shared by `forcesweep validate` and the tests: the sweep kernel on random arms
-//! ([`sweep`]), the rollout kernel on a study that exercises its schedules ([`rollouts`]), and the text form of
+//! ([`sweep`]), the rollout kernel on a study that exercises its schedules ([`mod@rollouts`]), and the text form of
 //! both reports ([`report`]).
 
 pub mod report;

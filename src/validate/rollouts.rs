@@ -184,7 +184,7 @@ fn spatial_study(
 }
 
 /// Spatial GPU rollouts against the f64 path with the planar check's statistics and tolerance rule
-/// ([`compare_rollouts`], the sensitive rollouts found the same way), and the joint-limit flags, which must
+/// (`compare_rollouts`, the sensitive rollouts found the same way), and the joint-limit flags, which must
 /// agree: `count` disturbances of a Panda study and of a study on each of `chains` random chains (n = 4…7,
 /// written as URDF files, [`crate::model::random::urdf`]).
 pub fn spatial_rollouts(

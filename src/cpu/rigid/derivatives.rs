@@ -10,7 +10,7 @@
 //! (∂J_v/∂q_k) w = [a_k × Σ_{j>k} w_j c_j] + (Σ_{j≤k} w_j w_j^ang) × c_k,  (∂J_ω/∂q_k) w = a_k × Σ_{j>k} w_j w_j^ang,
 //!
 //! (the bracket only for a revolute k), O(n) for all k. With H = Σ_bodies m J_cᵀ J_c + J_ωᵀ I_w J_ω and
-//! ∂I_w/∂q_k = [a_k]ₓ I_w − I_w [a_k]ₓ (revolute k up to the body), bᵀ (∂H/∂q_k) a follows by the product rule.
+//! ∂I_w/∂q_k = \[a_k\]ₓ I_w − I_w \[a_k\]ₓ (revolute k up to the body), bᵀ (∂H/∂q_k) a follows by the product rule.
 
 use glam::DVec3;
 

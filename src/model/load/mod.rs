@@ -2,7 +2,7 @@
 //! bench, the Python module) turns an `--arm` value (or a config's `arm` key) into a model through [`load`],
 //! [`load_planar`] or [`load_spatial`], and tells the two families apart with [`family`].
 //!
-//! Each format is one loader file in this folder exposing a [`Loader`]; the [`loaders!`] line below declares the
+//! Each format is one loader file in this folder exposing a [`Loader`]; the `loaders!` line below declares the
 //! files and lists them in the order they are asked. Adding a format is one new file and its name on that line.
 //!
 //! The families differ for a reason: a planar arm ([`Model`]) has the closed-form two-link closure of its redundant

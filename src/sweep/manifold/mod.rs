@@ -1,6 +1,6 @@
 //! The sweep driver of a spatial arm's self-motion manifold (`crate::spec::manifold` says what it computes): the
 //! samples (cell, seed) are cut into chunks, each chunk is computed by a [`ManifoldEngine`] (the WGSL kernel, or
-//! the f64 twin of [`reference`]), and the chunks are reduced in sample order into the statistics of
+//! the f64 twin of [`mod@reference`]), and the chunks are reduced in sample order into the statistics of
 //! `summary.json` and handed to [`SampleSink`]s (the `.npy` writers of [`fields`]). Like the planar driver it
 //! never names the GPU: whoever calls it picks the engine (`crate::store::manifold_engine`).
 //!
