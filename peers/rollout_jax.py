@@ -17,7 +17,7 @@ Prints one line per measurement ('[jax] R=... run i: ... M rollout-steps/s', the
 same rollout; also `forcesweep montecarlo --cpu` with save_trajectories) and prints the largest |q_jax - q_fs|
 over the run. --threads N pins the process to N cores (default: all, XLA's own choice of threads).
 
-Model (shared/paper.md, src/model/, src/cpu/): planar 4R arm, relative angles (theta_k = q1 + ... + qk), links
+Model (docs/math.md, src/model/, src/cpu/): planar 4R arm, relative angles (theta_k = q1 + ... + qk), links
 l = 1 m, m = 1 kg, COM at 0.5 m, I = 1/12 kg m^2 about the COM, joint viscous friction B = 5 N m s, a 1 kg point
 payload at the tip, gravity 9.81 m/s^2 along -y.
   H  = sum_k m_k Jc_k^T Jc_k + I_k Jw_k^T Jw_k + m_L J^T J        (Jw_k = [1 .. 1 0 .. 0])

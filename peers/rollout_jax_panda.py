@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
 """JAX (jit + vmap, float64) peer of `forcesweep bench rollouts --arm panda`: the controller of
-shared/peers/rollout_pinocchio_panda.py over many disturbed Panda rollouts at once.
+the project's Pinocchio peer rollout_pinocchio_panda.py over many disturbed Panda rollouts at once.
 
 What it times: R rollouts advanced together (one `jax.vmap` over rollouts of a per-rollout function whose time
 loop is one `jax.lax.scan`, all under one `jax.jit`), compile time excluded (one warm-up call first), the median
 of --reps calls. The figure is rollout-steps per second = R x steps / seconds (one step: the controller once, the
 plant's four RK4 stages), the unit of the Pinocchio peer's steps/s (there R = 1).
-Here it is slower than the Pinocchio loop it batches (README, Benchmark): XLA's CPU compiler runs this graph of
+Here it is slower than the Pinocchio loop it batches (docs/benchmarks.md): XLA's CPU compiler runs this graph of
 about 9 000 scalar operations per step badly inside loops (the RK4 stages 2-4 are one lax.scan body, since
 unrolled they take minutes to compile).
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Hand-vectorised numpy peer of `forcesweep bench sweep --arm panda`: the spatial measures of
-shared/peers/sweep_pinocchio_panda.py (position task, tip = origin of panda_hand, force point = origin of
+the project's Pinocchio peer sweep_pinocchio_panda.py (position task, tip = origin of panda_hand, force point = origin of
 panda_link4: J, J_F, H by the composite rigid body algorithm, psi+ = sigma_max(J+^T J_F^T),
 psi_bar = sigma_max(Jbar^T J_F^T), s = sigma_max(J H^-1 J_F^T)) over a batch of configurations at once.
 
@@ -30,7 +30,7 @@ folded into the additions and products that use them, a buffer reused as soon as
 working set stays in cache): the same arithmetic, done by numpy, without the interpreter overhead. Recording
 takes about 0.04 s once, before the timing (like a jit's compilation).
 
-The chain (read from the URDF with xml.etree, the conventions of shared/spatial.md and of forcesweep): the moving
+The chain (read from the URDF with xml.etree, the conventions of docs/math.md and of forcesweep): the moving
 joints from the root link to the tip link, root first; fixed joints merged into their parent; joints off the
 chain (the Panda's two finger joints) held at 0 and their links rigidly attached to the chain body they hang
 from (their masses count in H); each <inertial> used in full (mass, centre of mass, tensor rotated by its
@@ -743,7 +743,7 @@ class Compiled:
 
 # ------------------------------------------------------------------ driver
 def pinocchio_measures(urdf, qs):
-    """The reference: Pinocchio per configuration, exactly as shared/peers/sweep_pinocchio_panda.py."""
+    """The reference: Pinocchio per configuration, exactly as the Pinocchio peer sweep_pinocchio_panda.py."""
     import pinocchio as pin
     full = pin.buildModelFromUrdf(urdf)
     model = pin.buildReducedModel(full, [full.getJointId(n) for n in full.names if "finger" in n],

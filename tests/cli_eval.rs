@@ -56,7 +56,7 @@ fn paper_q0_values_and_keys() {
         15.34351304,
         1e-8
     ));
-    // paper.md: q0 puts the tip at ≈ [0.002, 2.202]
+    // the paper's q0 puts the tip at ≈ [0.002, 2.202]
     assert!((v["x"][0].as_f64().unwrap() - 0.002).abs() < 1e-3);
     assert!((v["x"][1].as_f64().unwrap() - 2.202).abs() < 1e-3);
     for key in ["jacobian", "force_jacobian"] {

@@ -194,7 +194,7 @@ def _config(config, what):
 def simulate(config, every=1):
     """A closed-loop run on the f64 path, as ``forcesweep simulate --config`` runs it.
 
-    config: a dict with the keys of the simulate TOML file (README: ``arm``, ``dt``, ``duration``, ``inverse``,
+    config: a dict with the keys of the simulate TOML file (docs/reference.md: ``arm``, ``dt``, ``duration``, ``inverse``,
         gains, ``initial``, ``trajectory``, ``forces``, ``optimise``, ``gain``; ``scenario("paper-hold")``
         gives the paper's) or the path of such a file. every: log every K-th step (and the last).
 
@@ -231,7 +231,7 @@ def _trajectory(text):
 def montecarlo(study=None, device="auto"):
     """A Monte Carlo force study, as ``forcesweep montecarlo --config`` runs it (in memory, batch after batch).
 
-    study: a dict with any keys of the study TOML file (README; missing keys take their defaults, see
+    study: a dict with any keys of the study TOML file (docs/reference.md; missing keys take their defaults, see
         ``default_study()``), the path of such a file, or None for the default study.
     device: "auto", "gpu" or "cpu" (as for ``sweep``).
 

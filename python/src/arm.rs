@@ -12,7 +12,7 @@ use crate::value_error;
 /// A planar n-link arm: link lengths, masses, COMs, inertias, friction, payload and gravity.
 ///
 /// Build one with `Arm.paper()` (the 4-link arm of the paper's Appendix A), `Arm.paper(n)` (n of its links) or
-/// `Arm.from_toml(path)` (the arm file format of the README). `Arm.from_urdf(path, tip)` gives a `SpatialArm`.
+/// `Arm.from_toml(path)` (the arm file format of docs/reference.md). `Arm.from_urdf(path, tip)` gives a `SpatialArm`.
 #[pyclass(name = "Arm", module = "forcesweep", frozen)]
 #[derive(Clone)]
 pub struct Arm {

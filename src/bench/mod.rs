@@ -1,5 +1,5 @@
 //! Throughput figures (`forcesweep bench`): the paper sweep ([`sweep`]), the f64 closed loop ([`simulate`]) and
-//! GPU and f64 rollouts ([`rollouts`]). Never asserted in tests (the machines are noisy); quoted in the README
+//! GPU and f64 rollouts ([`rollouts`]). Never asserted in tests (the machines are noisy); quoted in `docs/benchmarks.md`
 //! beside peers measured in the same session. Each figure is a typed result with its JSON form (serde) and its
 //! one-line text form.
 

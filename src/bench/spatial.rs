@@ -4,7 +4,7 @@
 //! on the device: `ManifoldKernel::run_reduced`); warm-up excluded; median of the repetitions. The
 //! configurations are a grid over every joint within its limits (8 values per joint for the first six, 2 for the
 //! seventh: 2¹⁹ on the Panda), taken with no Newton step, so that the work is the measures at given
-//! configurations — the work of the peers (`shared/peers/sweep_pinocchio_panda.py`, `peers/sweep_numpy_panda.py`).
+//! configurations — the work of the peers (the project's Pinocchio peer `sweep_pinocchio_panda.py`, and `peers/sweep_numpy_panda.py`).
 //! Beside it, the full manifold sweep
 //! (40 Newton steps per sample, then the measures) in samples per second, and the f64 twin of the measures
 //! (`crate::cpu::measures::sweep_measures_arm`, rayon) on a smaller set.
@@ -28,7 +28,7 @@ pub struct SpatialFigures {
     pub arm: String,
     pub joints: usize,
     /// Floating-point operations per configuration of the measures, counted in the WGSL for 7 joints (see
-    /// the README); absent for other chain sizes.
+    /// `docs/benchmarks.md`); absent for other chain sizes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub flops_per_config: Option<f64>,
     pub gpu: Option<SpatialGpuFigure>,
@@ -57,7 +57,7 @@ pub struct SpatialCpuFigure {
 }
 
 /// Counted in shaders/chain.wgsl and shaders/manifold.wgsl for n = 7, m = 3, one point, as the kernel runs them
-/// (masked loops counted in full; README, "Benchmark"): kinematics 1.1·10³ (and 7 sine–cosine pairs), CRBA
+/// (masked loops counted in full; `docs/benchmarks.md`): kinematics 1.1·10³ (and 7 sine–cosine pairs), CRBA
 /// 2.1·10³, the Cholesky factor 0.7·10³, the tip, the force point and their columns 0.3·10³, the measures 2.5·10³
 /// (six forward substitutions 0.6, the Gram products 0.5, the 3×3 factors and solves 0.4, three σ_max in closed
 /// form 1.0, with 3 arc cosines and 6 cosines); besides about 30 square roots and 40 divisions.

@@ -10,7 +10,7 @@ use crate::montecarlo::{run_and_report, RunMode, Study, StudyConfig};
 
 #[derive(Debug, Args)]
 pub struct MonteCarlo {
-    /// The study (TOML; every key optional, see the README). Without it: the default study.
+    /// The study (TOML; every key optional, see docs/reference.md). Without it: the default study.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// The arm: `paper`, `paper:N`, an arm TOML file, `panda` or a URDF file (overrides the study's `arm`;

@@ -13,7 +13,7 @@ use crate::util::budget::Needs;
 
 #[derive(Debug, Args)]
 pub struct Simulate {
-    /// A simulation config (TOML; keys in the README).
+    /// A simulation config (TOML; keys in docs/reference.md).
     #[arg(long, conflicts_with = "scenario")]
     pub config: Option<PathBuf>,
     /// A preset: paper-hold (Figs. 11–12), paper-line (Fig. 13: with and without optimisation) or panda-hold

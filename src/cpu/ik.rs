@@ -1,4 +1,4 @@
-//! Inverse kinematics of the redundant space 𝒜 (section 4 of the paper; `shared/paper.md`, "The paper's sweeps").
+//! Inverse kinematics of the redundant space 𝒜 (section 4 of the paper; `docs/math.md#the-redundant-space`).
 //!
 //! With the tip held at a target x_d, the first n−2 joints q1…q_{n−2} are free coordinates of the self-motion
 //! manifold. They fix joint n−1 at p_{n−2} and the absolute angle θ_{n−2}; the last two links then close the
@@ -199,7 +199,7 @@ pub const DLS_TOLERANCE: f64 = 1e-12;
 /// The most iterations of [`damped_least_squares`].
 pub const DLS_ITERATIONS: usize = 500;
 
-/// The redundant space of a spatial chain has no closed form (`shared/spatial.md`): this projects a configuration
+/// The redundant space of a spatial chain has no closed form (`docs/math.md#the-redundant-space`): this projects a configuration
 /// onto it by damped least-squares Newton steps on the tip position, q ← q + Jᵀ (J Jᵀ + λ² I)⁻¹ (x_d − x(q)),
 /// from `q0`, until ‖x_d − x(q)‖ ≤ [`DLS_TOLERANCE`] (joint limits are not enforced).
 pub fn damped_least_squares(

@@ -1,6 +1,6 @@
 //! The f64 reference path (nalgebra). Every number forcesweep produces elsewhere — the WGSL kernels, the renderer's
 //! annotations, the rollouts — is a port of, or is checked against, the functions here. The mathematics is
-//! documented once, in these modules, with the equation numbers of Žlajpah & Nemec (see `shared/paper.md`).
+//! documented once, in these modules, with the equation numbers of Žlajpah & Nemec (stated in the project's words in `docs/math.md`).
 //!
 //! - [`kinematics`]: forward kinematics of joints, tip and body points; point Jacobians (eq. 8); J̇q̇.
 //! - [`dynamics`]: H(q), h(q, q̇), g(q), friction, forward dynamics of eq. 29, energies.

@@ -1,7 +1,7 @@
 //! The planar n-link arm: geometry and inertial parameters, shared (immutably) by the CPU reference path, the GPU
 //! kernels and the renderer.
 //!
-//! Conventions (`shared/paper.md`, Appendix A of the paper): revolute joints with *relative* angles, the absolute
+//! Conventions (`docs/math.md#planar-arms`, Appendix A of the paper): revolute joints with *relative* angles, the absolute
 //! angle of link k is θ_k = q_1 + … + q_k, the base sits at the origin, the arm moves in the vertical x–y plane and
 //! gravity acts along −y. Links are indexed from 1 in everything a user sees (CLI, files, messages) and from 0 in
 //! code.
@@ -115,7 +115,7 @@ impl TryFrom<ModelFields> for Model {
     }
 }
 
-/// The on-disk arm format (see the README). Every link key is required; `gravity` and `payload` are optional.
+/// The on-disk arm format (`docs/reference.md`). Every link key is required; `gravity` and `payload` are optional.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ArmFile {
@@ -279,7 +279,7 @@ impl Model {
         Model::new(links, file.payload, file.gravity).map_err(|e| anyhow::anyhow!("{origin}: {e}"))
     }
 
-    /// Reads an arm from a TOML file (format in the README).
+    /// Reads an arm from a TOML file (format in `docs/reference.md`).
     pub fn from_toml_file(path: &Path) -> anyhow::Result<Model> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| anyhow::anyhow!("{}: cannot read the arm file: {e}", path.display()))?;

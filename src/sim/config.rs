@@ -1,5 +1,5 @@
 //! What a simulation is asked to do: [`SimConfig`] (the `--config` TOML file of `simulate`, every key documented in
-//! the README), its parts, and the presets: the paper's two scenarios and the Panda's hold.
+//! `docs/reference.md`), its parts, and the presets: the paper's two scenarios and the Panda's hold.
 //!
 //! One format for both arm families: `SimConfig<D>` with D = 2 (planar arms, the default) or D = 3 (URDF arms),
 //! the dimension of every point and force in the file. [`AnySimConfig`] reads a file and picks D from its `arm`.
@@ -109,7 +109,7 @@ fn default_dt() -> f64 {
     1e-3
 }
 
-/// A simulation, as written in a `--config` TOML file (every key is documented in the README).
+/// A simulation, as written in a `--config` TOML file (every key is documented in `docs/reference.md`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(from = "SimConfigFile<D>", into = "SimConfigFile<D>")]
 pub struct SimConfig<const D: usize = 2> {

@@ -1,7 +1,7 @@
 //! Closed-loop simulation on the f64 reference path: the controller of eq. 33 ([`crate::cpu::control`]) driving the
 //! plant of eq. 29 under external forces, integrated by classical RK4 with a fixed step.
 //!
-//! Conventions (`shared/paper.md`, "Control" and "The paper's simulations"):
+//! Conventions (`docs/math.md#control-and-the-plant`):
 //! - **zero-order hold**: τ and the external torque Σ J_Fᵀ F₀ are evaluated at the start of each step and held
 //!   through the four RK4 stages (a 1/dt Hz digital controller; MuJoCo's semantics for `qfrc_applied`);
 //! - **switches** (force on/off, k_g steps) take effect at the first step whose start time t_k = k·dt satisfies

@@ -1,4 +1,4 @@
-//! What a sweep of a spatial arm's self-motion manifold computes (`shared/spatial.md`, "The redundant space of a
+//! What a sweep of a spatial arm's self-motion manifold computes (`docs/math.md#the-redundant-space`, "The redundant space of a
 //! target"), and the [`ManifoldEngine`] trait that the WGSL kernel ([`crate::gpu::manifold`]) and the f64 twin
 //! implement, so that the driver names neither.
 //!

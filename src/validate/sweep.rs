@@ -3,7 +3,7 @@
 //! Random arms (n cycling through 3…8, parameters from [`Model::random`]), each with a reachable random target,
 //! a random force direction and one to three random force points, are swept over a grid of about `cells` cells
 //! on the GPU (f32) and cell by cell with the f64 reference ([`crate::sweep::cpu_cell`]). Every cell and branch
-//! is compared, except where an f32 answer is ill-conditioned, by this rule (stated in the README):
+//! is compared, except where an f32 answer is ill-conditioned, by this rule (stated in `docs/gpu.md`):
 //!
 //! - **boundary of 𝒜**: |c| > 1 − [`BOUNDARY_MARGIN`], with c = cos q_n of the two-link closure in f64. There
 //!   the last two links are nearly stretched or folded; acos has slope 1/√(1 − c²), so the f32 rounding of c

@@ -5,7 +5,7 @@
 //! - [`frames`]: forward kinematics, ᵂT_k(q) = ᵂT_{k−1} · origin_k · M_k(q_k), with every joint's world axis a_k
 //!   and body origin o_k;
 //! - [`columns`]: the geometric Jacobian of a point r on body b, column j ≤ b: [a_j × (r − o_j); a_j] for a
-//!   revolute joint, [a_j; 0] for a prismatic one, zero beyond b (J_F = J_v − [R p]ₓ J_ω of `shared/spatial.md`);
+//!   revolute joint, [a_j; 0] for a prismatic one, zero beyond b (J_F = J_v − [R p]ₓ J_ω of `docs/math.md#spatial-chains`);
 //! - [`motion`]: the forward recursion of angular velocity ω_k, angular acceleration α_k and the classical
 //!   acceleration of each body origin, for given q̇, q̈ and base acceleration; J̇q̇ of a point is its
 //!   acceleration with q̈ = 0 ([`point_acceleration`]);

@@ -1,5 +1,5 @@
 //! Spatial arms from URDF (`urdf-rs` reads the XML): the chain from the URDF's root link to a tip link, as a
-//! [`Chain`] (conventions in `shared/spatial.md` and [`super::chain`]).
+//! [`Chain`] (conventions in `docs/math.md#spatial-chains` and [`crate::model::chain`]).
 //!
 //! - Revolute, continuous and prismatic joints on the chain move (q in chain order, root first); fixed joints are
 //!   merged into their parent; joints off the chain are held at 0 and their links rigidly attached to the chain
