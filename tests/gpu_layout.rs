@@ -610,3 +610,55 @@ fn chain_rollout_mirrors_match_naga_layout() {
     }
     assert!(chain_rollout::reason(0).is_none());
 }
+
+/// One stem per kernel: every `shaders/X.wgsl` has its host `src/gpu/X.rs` and every host a shader, but for the
+/// planar prelude `arm.wgsl` (hosted by `mod.rs`, which prepends it to every planar kernel) and the host loop the
+/// rollout kernels share (`rounds.rs`, no shader of its own).
+#[test]
+fn every_kernel_has_one_stem_on_both_sides() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let stems = |dir: &str, ext: &str| -> std::collections::BTreeSet<String> {
+        std::fs::read_dir(root.join(dir))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == ext))
+            .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+            .collect()
+    };
+    let shaders = stems("shaders", "wgsl");
+    let hosts = stems("src/gpu", "rs");
+    assert!(shaders.len() >= 12, "the shaders: {shaders:?}");
+    let unhosted: Vec<_> = shaders
+        .iter()
+        .filter(|s| *s != "arm" && !hosts.contains(*s))
+        .collect();
+    let unshaded: Vec<_> = hosts
+        .iter()
+        .filter(|h| !["mod", "rounds"].contains(&h.as_str()) && !shaders.contains(*h))
+        .collect();
+    assert!(
+        unhosted.is_empty(),
+        "shaders without a host in src/gpu/: {unhosted:?}"
+    );
+    assert!(
+        unshaded.is_empty(),
+        "hosts in src/gpu/ without a shader: {unshaded:?}"
+    );
+}
+
+/// The test-only kernels are left out of a build without the `test-kernels` feature: the production chain rollout
+/// kernel has no `probe` entry point, and the test build (which has the feature) has it.
+#[test]
+fn the_probe_entry_point_is_a_test_kernel() {
+    let production = forcesweep::gpu::chain_rollout::SHADER;
+    assert!(
+        !production.contains("fn probe("),
+        "chain_rollout.wgsl itself holds no probe"
+    );
+    let module =
+        naga::front::wgsl::parse_str(&forcesweep::gpu::chain_rollout::specialise(7)).unwrap();
+    assert!(
+        module.entry_points.iter().any(|e| e.name == "probe"),
+        "the test build's chain rollout kernel has the probe"
+    );
+}

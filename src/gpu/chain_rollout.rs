@@ -27,7 +27,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use bytemuck::{Pod, Zeroable};
 use indicatif::ProgressBar;
 use wgpu::util::DeviceExt;
@@ -172,12 +172,21 @@ pub fn reason(code: u32) -> Option<Divergence> {
 }
 
 /// The kernel's text for an n-joint chain and the pipeline `spec`.
+/// The kernel's WGSL: `shaders/chain_rollout.wgsl`, and with the `test-kernels` feature the `probe` entry point of
+/// `shaders/chain_probe.wgsl` after it.
+fn source() -> String {
+    #[cfg(feature = "test-kernels")]
+    return format!("{SHADER}\n{}", super::chain_probe::SHADER);
+    #[cfg(not(feature = "test-kernels"))]
+    SHADER.to_string()
+}
+
 pub fn specialise_for(n: usize, spec: Spec) -> String {
     let mut consts = WGSL_CONSTANTS.to_vec();
     consts.push(("SPEC_FLAGS", spec.flags));
     consts.push(("OPTIMISED", spec.optimised as u32));
     consts.push(("N_POINTS", spec.points.min(MAX_POINTS as u32)));
-    chain_kernel_source(SHADER, n, 3, &consts)
+    chain_kernel_source(&source(), n, 3, &consts)
 }
 
 /// The variant with the most code (optimised J̄ with the inertia metric, one point).
@@ -309,27 +318,13 @@ impl RoundParams for GpuChainRolloutParams {
     }
 }
 
-/// What the `probe` entry point computed for one case (one controller evaluation at t = 0).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ChainProbe {
-    pub tau: Vec<f32>,
-    /// ∇S at q (the weighted sum over the optimised points, before K).
-    pub grad: Vec<f32>,
-    /// q̈ of the first RK4 stage under τ + J_Fᵀ F₀ (the force where `on` = 0).
-    pub qdd: Vec<f32>,
-    pub e_norm: f32,
-    pub s: f32,
-    /// 0, or the divergence code of the controller.
-    pub code: u32,
-}
-
 /// The rollout kernel for one chain: its packed words (with the URDF limits) and its pipelines, compiled on
 /// first use per [`Spec`] and entry point.
 pub struct ChainRolloutKernel<'g> {
-    gpu: &'g Gpu,
-    chain_buf: wgpu::Buffer,
+    pub(super) gpu: &'g Gpu,
+    pub(super) chain_buf: wgpu::Buffer,
     pipelines: Mutex<HashMap<(Spec, &'static str), Arc<wgpu::ComputePipeline>>>,
-    n: usize,
+    pub(super) n: usize,
 }
 
 impl<'g> ChainRolloutKernel<'g> {
@@ -367,7 +362,7 @@ impl<'g> ChainRolloutKernel<'g> {
             .max(wg)
     }
 
-    fn pipeline(
+    pub(super) fn pipeline(
         &self,
         spec: Spec,
         entry: &'static str,
@@ -395,7 +390,7 @@ impl<'g> ChainRolloutKernel<'g> {
 
     /// Rollouts per dispatch ([`ChainRolloutKernel::capacity`]) are the caller's to respect; `run` refuses more
     /// than one buffer holds.
-    fn check_bodies(&self, inputs: &[GpuChainRolloutIn]) -> anyhow::Result<()> {
+    pub(super) fn check_bodies(&self, inputs: &[GpuChainRolloutIn]) -> anyhow::Result<()> {
         if let Some(i) = inputs.iter().position(|i| i.body as usize >= self.n) {
             bail!(
                 "rollout {i}: force point body {} on a {}-joint chain",
@@ -434,74 +429,5 @@ impl<'g> ChainRolloutKernel<'g> {
             sample_floats: 3 + self.n,
         };
         run_rounds(self.gpu, "chain rollout", &rounds, bufs, bar)
-    }
-
-    /// One controller evaluation per input at q0, q̇ = `qd[i]`, t = 0 and k_g = `kg` (the kernel's `probe` entry:
-    /// the stages of the first step, for the tests).
-    pub fn probe(
-        &self,
-        spec: Spec,
-        params: &GpuChainRolloutParams,
-        inputs: &[GpuChainRolloutIn],
-        qd: &[[f32; MAX_LINKS]],
-    ) -> anyhow::Result<Vec<ChainProbe>> {
-        if inputs.len() != qd.len() {
-            bail!("{} probe inputs with {} speeds", inputs.len(), qd.len());
-        }
-        if inputs.is_empty() {
-            return Ok(Vec::new());
-        }
-        self.check_bodies(inputs)?;
-        let (gpu, dev) = (self.gpu, &self.gpu.device);
-        let pipeline = self.pipeline(spec, "probe")?;
-        let mut p = *params;
-        p.first = 0;
-        p.rollouts = inputs.len() as u32;
-        let init = |label, contents: &[u8], usage| {
-            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents,
-                usage,
-            })
-        };
-        let states: Vec<GpuChainRolloutState> = qd
-            .iter()
-            .map(|v| GpuChainRolloutState {
-                qd: *v,
-                ..Zeroable::zeroed()
-            })
-            .collect();
-        let storage = wgpu::BufferUsages::STORAGE;
-        let params_buf = init(
-            "chain probe params",
-            bytemuck::bytes_of(&p),
-            wgpu::BufferUsages::UNIFORM,
-        );
-        let in_buf = init("chain probe inputs", bytemuck::cast_slice(inputs), storage);
-        let state_buf = init("chain probe states", bytemuck::cast_slice(&states), storage);
-        let size = (inputs.len() * PROBE_FLOATS as usize * 4) as u64;
-        // poisoned: an output the stage forgets to write reads back as NaN
-        let out_buf = gpu.poisoned_output("chain probe results", size);
-        let layout = pipeline.get_bind_group_layout(0);
-        let bind = gpu.bind_buffers(
-            "chain probe",
-            &layout,
-            &[&params_buf, &self.chain_buf, &in_buf, &state_buf, &out_buf],
-        )?;
-        let enc = gpu.dispatch("chain probe", &pipeline, &bind, inputs.len() as u32);
-        gpu.queue.submit([enc.finish()]);
-        let out: Vec<f32> = super::rounds::read(gpu, &out_buf, size).context("the chain probe")?;
-        let n = self.n;
-        Ok(out
-            .chunks(PROBE_FLOATS as usize)
-            .map(|c| ChainProbe {
-                tau: c[..n].to_vec(),
-                grad: c[n..2 * n].to_vec(),
-                qdd: c[2 * n..3 * n].to_vec(),
-                e_norm: c[3 * n],
-                s: c[3 * n + 1],
-                code: c[3 * n + 2] as u32,
-            })
-            .collect())
     }
 }

@@ -45,7 +45,10 @@ pub fn kernel_source_wg(kernel: &str, n: usize, wg: u32, consts: &[WgslConst]) -
 
 pub mod capability;
 pub mod chain;
+#[cfg(feature = "test-kernels")]
+pub mod chain_probe;
 pub mod chain_rollout;
+#[cfg(feature = "test-kernels")]
 pub mod chain_stages;
 pub mod compact;
 pub mod heatmap;
@@ -53,6 +56,7 @@ pub mod manifold;
 pub mod reduce;
 pub mod rollout;
 pub mod rounds;
+#[cfg(feature = "test-kernels")]
 pub mod stages;
 pub mod sweep;
 pub mod udiv;
