@@ -30,9 +30,10 @@
 // backward loops count an i32 down so that the index is the loop's counter (shaders/chain.wgsl's header says why).
 // Keep the structs in sync with src/gpu/chain_rollout.rs (tests/gpu_layout.rs checks them against naga).
 
-// fixed-point scale of the stored joint coordinates: 2²⁸ per radian (metre), as rollout.wgsl
-const Q_SCALE: f32 = 268435456.0;
-const Q_TURN: i32 = 1686629713; // round(2π · 2²⁸)
+// The step loop, the records and the fixed-point scale of q (Q_SCALE, Q_TURN) are shaders/rounds.wgsl's, appended
+// by the host; this kernel supplies its hooks below (State … advance).
+alias State = ChainRolloutState;
+alias In = ChainRolloutIn;
 const Q_WRAP: i32 = 1073741824; // 4 rad: a revolute joint without limits wraps by a turn beyond ±4 rad
 // |q| a joint that does not wrap (prismatic, or revolute with limits) may reach: past it the rollout stops with
 // DIV_RANGE (2²⁸·7.5 + one step's bound 2²⁸ stays below 2³¹)
@@ -571,11 +572,6 @@ fn accel_at(q: array<f32, N>, v: array<f32, N>, c: f32, qd: array<f32, N>, held:
     return Stage(chain_accel(qd, held), ok);
 }
 
-fn finite(v: f32) -> bool {
-    let b = bitcast<u32>(v);
-    return (b & 0x7f800000u) != 0x7f800000u;
-}
-
 // The smallest joint outside its limits at q (word +7 of the packed chain), or NO_LIMIT.
 fn limit_hit(q: array<f32, N>) -> u32 {
     var hit = NO_LIMIT;
@@ -610,13 +606,6 @@ fn advanced(qf: i32, q: f32, dq: f32, wrap: bool) -> i32 {
     var x = q + dq;
     x = select(x, x - 6.2831855 * round(x * 0.15915494), wrap);
     return select(qf, i32(round(x * Q_SCALE)), abs(x) <= Q_RANGE);
-}
-
-// The outcome of one RK4 step: the new fixed-point q, q̇, and why the state ends the run (0: it does not).
-struct Advance {
-    qf: array<i32, N>,
-    qd: array<f32, N>,
-    code: u32,
 }
 
 // One RK4 step from (q, q̇) under `held`; control() left q's scratch state and h + g.
@@ -659,125 +648,36 @@ fn rk4(qf0: array<i32, N>, q: array<f32, N>, qd: array<f32, N>, held: array<f32,
     return out;
 }
 
-// The rollout's id of this invocation, or P.rollouts beyond the dispatch.
-fn rollout_id(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    let id = P.first + gid.x + gid.y * nwg.x * WG;
-    return min(id, P.rollouts);
+// The hooks of shaders/rounds.wgsl's step loop.
+struct Here {
+    q: array<f32, N>,
 }
 
-fn to_q(qf: array<i32, N>) -> array<f32, N> {
-    var q: array<f32, N>;
-    for (var k = 0u; k < N; k++) {
-        q[k] = f32(qf[k]) / Q_SCALE;
-    }
-    return q;
+fn begin_rollout(st: ptr<function, State>) {
+    (*st).limit_joint = NO_LIMIT;
 }
 
-// The records of an evaluated step: the limit flag, ‖e‖'s statistics, the samples at the switches and the saved
-// trajectory.
-fn record(st: ptr<function, ChainRolloutState>, inp: ChainRolloutIn, step: u32, q: array<f32, N>, ctl: Control, saved: bool) {
-    if (ctl.e_norm > (*st).max_e) {
-        (*st).max_e = ctl.e_norm;
-        (*st).max_step = step;
-    }
-    (*st).sum_e2 += ctl.e_norm * ctl.e_norm;
-    if (step == inp.on) {
-        (*st).e_at.x = ctl.e_norm;
-        (*st).s_at.x = ctl.s;
-    }
-    if (step == inp.kg_on) {
-        (*st).e_at.y = ctl.e_norm;
-        (*st).s_at.y = ctl.s;
-    }
-    if (step == inp.off) {
-        (*st).e_at.z = ctl.e_norm;
-        (*st).s_at.z = ctl.s;
-    }
-    if (step == P.total_steps) {
-        (*st).e_at.w = ctl.e_norm;
-        (*st).s_at.w = ctl.s;
-    }
-    if (saved) {
-        let base = (inp.traj_slot * P.traj_len + step / P.traj_every) * (3u + N);
-        traj[base] = f32(step) * P.dt;
-        traj[base + 1u] = ctl.e_norm;
-        traj[base + 2u] = ctl.s;
-        for (var k = 0u; k < N; k++) {
-            traj[base + 3u + k] = q[k];
+fn here_at(qf: array<i32, N>) -> Here {
+    var h: Here;
+    h.q = to_q(qf);
+    return h;
+}
+
+// The joint-limit flag: the first evaluated step at whose start a joint is outside its limits, and that joint.
+fn check_here(st: ptr<function, State>, here: Here, step: u32) {
+    if ((*st).limit_joint == NO_LIMIT) {
+        let hit = limit_hit(here.q);
+        if (hit != NO_LIMIT) {
+            (*st).limit_joint = hit;
+            (*st).limit_step = step;
         }
     }
 }
 
-@compute @workgroup_size(WG)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let id = rollout_id(gid, nwg);
-    if (id >= P.rollouts) {
-        return;
-    }
-    let inp = inputs[id];
-    var st = states[id];
-    if (st.done != 0u) {
-        return;
-    }
-    var qf: array<i32, N>;
-    var qd: array<f32, N>;
-    if (st.step == 0u) {
-        // the host zeroes the states before the first dispatch
-        st.limit_joint = NO_LIMIT;
-        for (var k = 0u; k < N; k++) {
-            qf[k] = i32(round(inp.q0[k] * Q_SCALE));
-        }
-    } else {
-        for (var k = 0u; k < N; k++) {
-            qf[k] = st.q_fix[k];
-            qd[k] = st.qd[k];
-        }
-    }
-    let end = min(P.step_begin + P.step_count, P.total_steps);
-    var step = st.step;
-    loop {
-        // every step is evaluated once: a dispatch stops before `end` unless `end` is the last step
-        if (step > end || (step == end && end != P.total_steps)) {
-            break;
-        }
-        let q = to_q(qf);
-        if (st.limit_joint == NO_LIMIT) {
-            let hit = limit_hit(q);
-            if (hit != NO_LIMIT) {
-                st.limit_joint = hit;
-                st.limit_step = step;
-            }
-        }
-        let kg = select(0.0, inp.kg, step >= inp.kg_on);
-        let saved = inp.traj_slot != NO_TRAJ_SLOT && step % P.traj_every == 0u;
-        let want_s = saved || step == inp.on || step == inp.kg_on || step == inp.off || step == P.total_steps;
-        let ctl = control(q, qd, reference3(f32(step) * P.dt), kg, want_s);
-        if (ctl.ok != 0u) {
-            st.diverged = ctl.ok;
-            st.div_step = step;
-            st.done = 1u;
-            break;
-        }
-        record(&st, inp, step, q, ctl, saved);
-        if (step == P.total_steps) {
-            st.done = 1u;
-            break;
-        }
-        let adv = rk4(qf, q, qd, held_torque(inp, step, ctl.tau), ctl.hg);
-        qf = adv.qf;
-        qd = adv.qd;
-        if (adv.code != 0u) {
-            st.diverged = adv.code;
-            st.div_step = step + 1u;
-            st.done = 1u;
-            break;
-        }
-        step += 1u;
-    }
-    st.step = step;
-    for (var k = 0u; k < N; k++) {
-        st.q_fix[k] = qf[k];
-        st.qd[k] = qd[k];
-    }
-    states[id] = st;
+fn control_at(here: Here, qd: array<f32, N>, step: u32, kg: f32, want_s: bool) -> Control {
+    return control(here.q, qd, reference3(f32(step) * P.dt), kg, want_s);
+}
+
+fn advance(here: Here, qf: array<i32, N>, qd: array<f32, N>, inp: In, step: u32, ctl: Control) -> Advance {
+    return rk4(qf, here.q, qd, held_torque(inp, step, ctl.tau), ctl.hg);
 }

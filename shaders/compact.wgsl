@@ -123,7 +123,7 @@ fn compact_scan(@builtin(local_invocation_id) lid: vec3<u32>) {
         // the reductions of the compacted columns (shaders/reduce.wgsl): one workgroup per block of listed cells
         // and statistic, none for the empty blocks past them
         args[3] = (total + RED_BLOCK - 1u) / RED_BLOCK;
-        args[4] = 10u * P.n_points;
+        args[4] = 2u * N_MEASURES * P.n_points;
         args[5] = 1u;
     }
 }

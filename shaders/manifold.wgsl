@@ -215,8 +215,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         if (status == STATUS_VALID && (!s.ok || pv.singular)) {
             status = STATUS_SINGULAR;
         }
-        let base = (local * P.points + p) * 5u;
-        for (var m = 0u; m < 5u; m++) {
+        let base = (local * P.points + p) * N_MEASURES;
+        for (var m = 0u; m < N_MEASURES; m++) {
             VALUES[base + m] = pv.v[m];
         }
     }
@@ -245,7 +245,7 @@ fn main_reduced(lane: u32) {
         var mx: array<f32, 5>;
         var cnt: array<f32, 5>;
         var sum: array<f32, 5>;
-        for (var m = 0u; m < 5u; m++) {
+        for (var m = 0u; m < N_MEASURES; m++) {
             arg[m] = -1.0;
         }
         for (var k = 0u; k < LANE_SAMPLES; k++) {
@@ -253,7 +253,7 @@ fn main_reduced(lane: u32) {
                 break;
             }
             let pv = point_values(prepare(P.start + first + k), p);
-            for (var m = 0u; m < 5u; m++) {
+            for (var m = 0u; m < N_MEASURES; m++) {
                 let x = pv.v[m];
                 let has = abs(x) <= 3.4028235e38;
                 let lower = has && (cnt[m] == 0.0 || x < mn[m]);
@@ -264,8 +264,8 @@ fn main_reduced(lane: u32) {
                 sum[m] += select(0.0, x, has);
             }
         }
-        for (var m = 0u; m < 5u; m++) {
-            let base = ((lane * P.points + p) * 5u + m) * RED_WORDS;
+        for (var m = 0u; m < N_MEASURES; m++) {
+            let base = ((lane * P.points + p) * N_MEASURES + m) * RED_WORDS;
             VALUES[base] = mn[m];
             VALUES[base + 1u] = arg[m];
             VALUES[base + 2u] = mx[m];

@@ -60,10 +60,10 @@ fn red_cell(i: u32) -> u32 {
 
 // the field of statistic s (crate::spec::Layout::measure)
 fn stat_field(s: u32) -> u32 {
-    let p = s / 10u;
-    let b = (s / 5u) % 2u;
-    let m = s % 5u;
-    return (b * R.points + p) * 5u + m;
+    let p = s / (2u * N_MEASURES);
+    let b = (s / N_MEASURES) % 2u;
+    let m = s % N_MEASURES;
+    return (b * R.points + p) * N_MEASURES + m;
 }
 
 fn is_nan_bits(bits: u32) -> bool {

@@ -24,9 +24,10 @@
 // src/gpu/rollout.rs (GpuRolloutParams, GpuRolloutIn, GpuRolloutState); tests/gpu_layout.rs checks them against
 // naga's layout.
 
-// fixed-point scale of the stored joint angles: 2²⁸ per radian, wrapped by a turn beyond ±4 rad
-const Q_SCALE: f32 = 268435456.0;
-const Q_TURN: i32 = 1686629713; // round(2π · 2²⁸)
+// The step loop, the records and the fixed-point scale of q (2²⁸ per radian, wrapped by a turn beyond ±4 rad) are
+// shaders/rounds.wgsl's, appended by the host; this kernel supplies its hooks below (State … advance).
+alias State = RolloutState;
+alias In = RolloutIn;
 
 struct Params {
     rollouts: u32,       // the end of the dispatch's rollouts
@@ -306,46 +307,6 @@ fn accel_here(hc: array<f32, N>, qd: array<f32, N>, t: array<f32, N>, friction: 
     return solve(rhs);
 }
 
-fn finite(v: f32) -> bool {
-    let b = bitcast<u32>(v);
-    return (b & 0x7f800000u) != 0x7f800000u;
-}
-
-// The measures of one step into the state: the running max and sum of ‖e‖², ‖e‖ and s at the switch times and at
-// the end, and the saved trajectory's row.
-fn record(st: ptr<function, RolloutState>, inp: RolloutIn, step: u32, q: array<f32, N>, ctl: Control, saved: bool) {
-    if (ctl.e_norm > (*st).max_e) {
-        (*st).max_e = ctl.e_norm;
-        (*st).max_step = step;
-    }
-    (*st).sum_e2 += ctl.e_norm * ctl.e_norm;
-    if (step == inp.on) {
-        (*st).e_at.x = ctl.e_norm;
-        (*st).s_at.x = ctl.s;
-    }
-    if (step == inp.kg_on) {
-        (*st).e_at.y = ctl.e_norm;
-        (*st).s_at.y = ctl.s;
-    }
-    if (step == inp.off) {
-        (*st).e_at.z = ctl.e_norm;
-        (*st).s_at.z = ctl.s;
-    }
-    if (saved) {
-        let base = (inp.traj_slot * P.traj_len + step / P.traj_every) * (3u + N);
-        traj[base] = f32(step) * P.dt;
-        traj[base + 1u] = ctl.e_norm;
-        traj[base + 2u] = ctl.s;
-        for (var k = 0u; k < N; k++) {
-            traj[base + 3u + k] = q[k];
-        }
-    }
-    if (step == P.total_steps) {
-        (*st).e_at.w = ctl.e_norm;
-        (*st).s_at.w = ctl.s;
-    }
-}
-
 // zero-order hold: τ + J_Fᵀ F₀ from the start of the step (the scratch state is still q's)
 fn held_torque(inp: RolloutIn, step: u32, tau: array<f32, N>) -> array<f32, N> {
     var held = tau;
@@ -359,17 +320,10 @@ fn held_torque(inp: RolloutIn, step: u32, tau: array<f32, N>) -> array<f32, N> {
     return held;
 }
 
-struct Advance {
-    qf: array<i32, N>,
-    q: array<f32, N>,
-    qd: array<f32, N>,
-    bad: bool,
-    fast: bool,
-}
-
 // One RK4 step from (q, q̇) under the held torque; the stage configurations q + c·dt·v are reached by rotating the
-// (cos, sin) pairs of q. q advances in fixed point (a turn is added or taken where it passes ±2²⁸ ·4); `bad`: a
-// non-finite value or a step of more than 1 rad, `fast`: a joint speed past the limit.
+// (cos, sin) pairs of q. q advances in fixed point (a turn is added or taken where it passes ±4 rad); the code is
+// DIV_NONFINITE for a non-finite value or a step of more than 1 rad, else DIV_SPEED for a joint speed past the
+// limit.
 fn rk4(cs: array<vec2<f32>, N>, qf0: array<i32, N>, qd0: array<f32, N>, held: array<f32, N>, hc: array<f32, N>, fric: array<f32, N>) -> Advance {
     let dt = P.dt;
     var out: Advance;
@@ -406,82 +360,36 @@ fn rk4(cs: array<vec2<f32>, N>, qf0: array<i32, N>, qd0: array<f32, N>, held: ar
                 out.qf[k] += Q_TURN;
             }
         }
-        out.q[k] = f32(out.qf[k]) / Q_SCALE;
+        let qk = f32(out.qf[k]) / Q_SCALE;
         out.qd[k] = qd[k] + dt / 6.0 * (a1[k] + 2.0 * a2.qdd[k] + 2.0 * a3.qdd[k] + a4.qdd[k]);
-        bad = bad || !finite(out.q[k]) || !finite(out.qd[k]);
+        bad = bad || !finite(qk) || !finite(out.qd[k]);
         fast = fast || abs(out.qd[k]) > P.speed_limit;
     }
-    out.bad = bad;
-    out.fast = fast;
+    out.code = select(select(0u, DIV_SPEED, fast), DIV_NONFINITE, bad);
     return out;
 }
 
-@compute @workgroup_size(WG)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let id = P.first + gid.x + gid.y * nwg.x * WG;
-    if (id >= P.rollouts) {
-        return;
-    }
-    let inp = inputs[id];
-    var st = states[id];
-    if (st.done != 0u) {
-        return;
-    }
-    var q: array<f32, N>;
-    var qd: array<f32, N>;
-    var qf: array<i32, N>;
-    for (var k = 0u; k < N; k++) {
-        // the host zeroes the states before the first dispatch
-        if (st.step == 0u) {
-            qf[k] = i32(round(inp.q0[k] * Q_SCALE));
-            qd[k] = 0.0;
-        } else {
-            qf[k] = st.q_fix[k];
-            qd[k] = st.qd[k];
-        }
-        q[k] = f32(qf[k]) / Q_SCALE;
-    }
-    let end = min(P.step_begin + P.step_count, P.total_steps);
-    let fric = friction();
-    var step = st.step;
-    loop {
-        // every step is evaluated once: a dispatch stops before `end` unless `end` is the last step
-        if (step > end || (step == end && end != P.total_steps)) {
-            break;
-        }
-        let t = f32(step) * P.dt;
-        let kg = select(0.0, inp.kg, step >= inp.kg_on);
-        let cs = trig(q);
-        let saved = inp.traj_slot != NO_TRAJ_SLOT && step % P.traj_every == 0u;
-        let want_s = saved || step == inp.on || step == inp.kg_on || step == inp.off || step == P.total_steps;
-        let ctl = control(cs, qd, reference(P.traj_kind, P.traj, t), kg, want_s);
-        if (ctl.ok != 0u) {
-            st.diverged = ctl.ok;
-            st.div_step = step;
-            st.done = 1u;
-            break;
-        }
-        record(&st, inp, step, q, ctl, saved);
-        if (step == P.total_steps) {
-            st.done = 1u;
-            break;
-        }
-        let adv = rk4(cs, qf, qd, held_torque(inp, step, ctl.tau), ctl.hc, fric);
-        qf = adv.qf;
-        q = adv.q;
-        qd = adv.qd;
-        if (adv.bad || adv.fast) {
-            st.diverged = select(DIV_SPEED, DIV_NONFINITE, adv.bad);
-            st.div_step = step + 1u;
-            st.done = 1u;
-            break;
-        }
-        step += 1u;
-    }
-    st.step = step;
-    for (var k = 0u; k < N; k++) {
-        st.q_fix[k] = qf[k];
-        st.qd[k] = qd[k];
-    }
-    states[id] = st;
+// The hooks of shaders/rounds.wgsl's step loop.
+struct Here {
+    q: array<f32, N>,
+    cs: array<vec2<f32>, N>,
+}
+
+fn begin_rollout(st: ptr<function, State>) {}
+
+fn here_at(qf: array<i32, N>) -> Here {
+    var h: Here;
+    h.q = to_q(qf);
+    h.cs = trig(h.q);
+    return h;
+}
+
+fn check_here(st: ptr<function, State>, here: Here, step: u32) {}
+
+fn control_at(here: Here, qd: array<f32, N>, step: u32, kg: f32, want_s: bool) -> Control {
+    return control(here.cs, qd, reference(P.traj_kind, P.traj, f32(step) * P.dt), kg, want_s);
+}
+
+fn advance(here: Here, qf: array<i32, N>, qd: array<f32, N>, inp: In, step: u32, ctl: Control) -> Advance {
+    return rk4(here.cs, qf, qd, held_torque(inp, step, ctl.tau), ctl.hc, friction());
 }

@@ -154,11 +154,11 @@ fn closure(cell: u32) -> Closure {
 // What a cell outside 𝒜 gets in the fields of branch br: NaN, and valid = 0 with NaN joints.
 fn write_outside(cell: u32, br: u32) {
     let cells = P.chunk_cells;
-    for (var f = 0u; f < 5u * P.n_points; f++) {
-        out[(br * 5u * P.n_points + f) * cells + cell] = nan();
+    for (var f = 0u; f < N_MEASURES * P.n_points; f++) {
+        out[(br * N_MEASURES * P.n_points + f) * cells + cell] = nan();
     }
     if (P.write_aux != 0u) {
-        let fa = 10u * P.n_points + 3u * br;
+        let fa = 2u * N_MEASURES * P.n_points + 3u * br;
         out[fa * cells + cell] = 0.0;
         out[(fa + 1u) * cells + cell] = nan();
         out[(fa + 2u) * cells + cell] = nan();
@@ -205,7 +205,7 @@ fn write_point(cell: u32, fb: u32, pt: Point, jx: JacX, gr: Gram, singular: bool
 // each field.
 fn evaluate(cell: u32, cl: Closure) {
     let cells = P.chunk_cells;
-    let n_meas = 10u * P.n_points;
+    let n_meas = 2u * N_MEASURES * P.n_points;
     let valid = cl.valid;
     let cc = cl.cc;
     let s_abs = cl.s_abs;
@@ -253,7 +253,7 @@ fn evaluate(cell: u32, cl: Closure) {
 
         // POINTS = P.n_points, a constant of the kernel (src/gpu/sweep.rs): the loop unrolls
         for (var pi = 0u; pi < POINTS; pi++) {
-            write_point(cell, (br * P.n_points + pi) * 5u, points[pi], jx, gr, singular);
+            write_point(cell, (br * P.n_points + pi) * N_MEASURES, points[pi], jx, gr, singular);
         }
     }
 }

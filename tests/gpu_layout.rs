@@ -400,7 +400,13 @@ fn shared_constants_come_from_rust() {
         } else {
             gpu::WORKGROUP
         };
-        let shared = [("N", 5), ("WG", wg), ("MAX_LINKS", gpu::MAX_LINKS as u32)];
+        let measures = forcesweep::spec::MEASURES.len() as u32;
+        let shared = [
+            ("N", 5),
+            ("WG", wg),
+            ("MAX_LINKS", gpu::MAX_LINKS as u32),
+            ("N_MEASURES", measures),
+        ];
         for (c, v) in shared.iter().chain(own) {
             assert_eq!(wgsl_u32(&module, c), Some(*v), "{name}: const {c}");
             for text in [
@@ -409,6 +415,7 @@ fn shared_constants_come_from_rust() {
                 gpu::reduce::SHADER,
                 gpu::compact::SHADER,
                 gpu::udiv::SHADER,
+                gpu::rounds::SHADER,
             ] {
                 assert!(
                     !text.contains(&format!("const {c}:"))
@@ -612,8 +619,7 @@ fn chain_rollout_mirrors_match_naga_layout() {
 }
 
 /// One stem per kernel: every `shaders/X.wgsl` has its host `src/gpu/X.rs` and every host a shader, but for the
-/// planar prelude `arm.wgsl` (hosted by `mod.rs`, which prepends it to every planar kernel) and the host loop the
-/// rollout kernels share (`rounds.rs`, no shader of its own).
+/// planar prelude `arm.wgsl` (hosted by `mod.rs`, which prepends it to every planar kernel).
 #[test]
 fn every_kernel_has_one_stem_on_both_sides() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -634,7 +640,7 @@ fn every_kernel_has_one_stem_on_both_sides() {
         .collect();
     let unshaded: Vec<_> = hosts
         .iter()
-        .filter(|h| !["mod", "rounds"].contains(&h.as_str()) && !shaders.contains(*h))
+        .filter(|h| *h != "mod" && !shaders.contains(*h))
         .collect();
     assert!(
         unhosted.is_empty(),

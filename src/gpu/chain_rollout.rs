@@ -172,13 +172,14 @@ pub fn reason(code: u32) -> Option<Divergence> {
 }
 
 /// The kernel's text for an n-joint chain and the pipeline `spec`.
-/// The kernel's WGSL: `shaders/chain_rollout.wgsl`, and with the `test-kernels` feature the `probe` entry point of
-/// `shaders/chain_probe.wgsl` after it.
+/// The kernel's WGSL: `shaders/chain_rollout.wgsl`, the rollout skeleton `shaders/rounds.wgsl` after it, and with
+/// the `test-kernels` feature the `probe` entry point of `shaders/chain_probe.wgsl`.
 fn source() -> String {
+    let kernel = format!("{SHADER}\n{}", super::rounds::SHADER);
     #[cfg(feature = "test-kernels")]
-    return format!("{SHADER}\n{}", super::chain_probe::SHADER);
+    return format!("{kernel}\n{}", super::chain_probe::SHADER);
     #[cfg(not(feature = "test-kernels"))]
-    SHADER.to_string()
+    kernel
 }
 
 pub fn specialise_for(n: usize, spec: Spec) -> String {

@@ -177,7 +177,7 @@ pub fn specialise_for(n: usize, spec: Spec) -> String {
     consts.push(("SPEC_FLAGS", spec.flags));
     consts.push(("OPTIMISED", spec.optimised as u32));
     consts.push(("N_POINTS", spec.points.min(MAX_POINTS as u32)));
-    super::kernel_source(SHADER, n, &consts)
+    super::kernel_source(&format!("{SHADER}\n{}", super::rounds::SHADER), n, &consts)
 }
 
 /// The task reference as the kernels read it (arm.wgsl's `reference`): the kind (0 hold, 1 line) and

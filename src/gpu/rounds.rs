@@ -1,6 +1,8 @@
 //! The host loop shared by the rollout kernels (`shaders/rollout.wgsl`, planar, and `shaders/chain_rollout.wgsl`,
 //! spatial): the inputs, the zeroed states and the trajectory buffer, one dispatch per group of rollouts (its own
-//! pipeline and parameters), rounds of [`STEPS_PER_DISPATCH`] steps until the last step, and the read-back.
+//! pipeline and parameters), rounds of [`STEPS_PER_DISPATCH`] steps until the last step, and the read-back. Its
+//! device side is [`SHADER`] (`shaders/rounds.wgsl`), the skeleton both kernels append: the step loop, the records
+//! of a step and the fixed-point q, with each kernel supplying its control and its RK4 step.
 //!
 //! Each kernel binds its parameters at binding 0, then the buffers the caller passes (`leading`: the chain of a
 //! spatial kernel; none for the planar one), then the inputs, the states and the trajectories.
@@ -13,6 +15,9 @@ use indicatif::ProgressBar;
 use wgpu::util::DeviceExt;
 
 use super::Gpu;
+
+/// The rollout skeleton both kernels append to their own WGSL (`shaders/rounds.wgsl`).
+pub const SHADER: &str = include_str!("../../shaders/rounds.wgsl");
 
 /// Steps per dispatch: short enough for a responsive device.
 pub const STEPS_PER_DISPATCH: u32 = 100;
