@@ -111,7 +111,7 @@ pub fn run(
         Some(g) if spatial => Some(gpu_figure(g, rollouts, seconds, planar)?),
         _ => None,
     };
-    let (count, steps, dt) = time_study(&study(cpu_rollouts, seconds, first)?, &Exec::Cpu)?;
+    let (count, steps, dt) = time_study(&study(cpu_rollouts, seconds, first)?, &Exec::f64())?;
     Ok(RolloutFigures {
         cpu: CpuRolloutFigure {
             metric: w.metric.name(),

@@ -4,7 +4,7 @@
 //! [`super::measures`] (ψ eq. 18, ψ_F eq. 16, s eq. 31, with the 2×2 singular values of
 //! [`super::inverse::singular_values2`]), written for an arm of `N` links known at compile time —
 //! stack arrays, no allocation per cell — as the WGSL kernel is specialised per arm size. The f64 sweep engine
-//! runs this; `tests/fixed_size_twins_agree.rs` holds it against the `DMatrix` definitions on random arms.
+//! runs this; `tests/f64_reference/fixed_size_twins_agree.rs` holds it against the `DMatrix` definitions on random arms.
 
 use nalgebra::Vector2;
 

@@ -4,7 +4,7 @@
 //! `SMatrix`/`SVector` and the stack arrays of [`super::rigid::fixed`], nothing allocated per step — so that the
 //! f64 rollout loop ([`crate::sim::fixed`]) runs the same numbers as the definitions without their `DMatrix`
 //! overhead. The formulas are not repeated here: each function names the one it twins, and
-//! `tests/fixed_size_twins_agree.rs` holds them against each other on random chains and states.
+//! `tests/f64_reference/fixed_size_twins_agree.rs` holds them against each other on random chains and states.
 //!
 //! Covered: the plane task (D = 2) and the position task (D = 3), J⁺, J̄ and J_W⁺, the analytic ∇S of any number of
 //! weighted points, φ̇ by the central difference along q̇ or zero, friction compensated or not, both gradient

@@ -3,7 +3,7 @@
 //! chunk of samples is three dispatches (`main`, `stale`, `claim`; see the shader's header), and the volumes are
 //! read back once, by [`CapabilityEngine::volumes`].
 //!
-//! Keep [`GpuCapParams`] in sync with `struct CapParams` in the shader (tests/gpu_layout.rs).
+//! Keep [`GpuCapParams`] in sync with `struct CapParams` in the shader (tests/structure/gpu_layout.rs).
 
 use anyhow::{bail, Context};
 use bytemuck::{Pod, Zeroable};

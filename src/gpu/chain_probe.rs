@@ -1,6 +1,6 @@
 //! Host side of `shaders/chain_probe.wgsl`, the chain rollout kernel's test entry point (`test-kernels` feature):
 //! one controller evaluation per case, the stages of a rollout's first step, for
-//! `tests/gpu_chain_rollouts_match_the_f64_path.rs`.
+//! `tests/gpu_kernels/gpu_chain_rollouts_match_the_f64_path.rs`.
 
 use anyhow::{bail, Context};
 use bytemuck::Zeroable;
@@ -13,7 +13,7 @@ use super::chain_rollout::{
 use super::MAX_LINKS;
 
 /// The probe's entry point, appended to `shaders/chain_rollout.wgsl` in builds with the feature.
-pub const SHADER: &str = include_str!("../../shaders/chain_probe.wgsl");
+pub use super::chain_rollout::PROBE_SHADER as SHADER;
 
 /// What the `probe` entry point computed for one case (one controller evaluation at t = 0).
 #[derive(Debug, Clone, PartialEq)]

@@ -4,7 +4,7 @@
 //! the kernel's header says where it differs for f32.
 //!
 //! Keep the `Gpu*` structs in sync with `Params`, `ChainRolloutIn` and `ChainRolloutState` in
-//! shaders/chain_rollout.wgsl (tests/gpu_layout.rs). The flag bits, the [`Spec`] of a pipeline, the trajectory
+//! shaders/chain_rollout.wgsl (tests/structure/gpu_layout.rs). The flag bits, the [`Spec`] of a pipeline, the trajectory
 //! slot marker and the step of φ̇ are the planar kernel's ([`super::rollout`]).
 //!
 //! Divergence codes of [`GpuChainRolloutState::diverged`] (0: the rollout ran to the end):
@@ -172,12 +172,17 @@ pub fn reason(code: u32) -> Option<Divergence> {
 }
 
 /// The kernel's text for an n-joint chain and the pipeline `spec`.
+/// The `probe` entry point of `shaders/chain_probe.wgsl` (`test-kernels` feature; its host is
+/// `super::chain_probe`, which reads it from here so that the two modules import one way).
+#[cfg(feature = "test-kernels")]
+pub const PROBE_SHADER: &str = include_str!("../../shaders/chain_probe.wgsl");
+
 /// The kernel's WGSL: `shaders/chain_rollout.wgsl`, the rollout skeleton `shaders/rounds.wgsl` after it, and with
 /// the `test-kernels` feature the `probe` entry point of `shaders/chain_probe.wgsl`.
 fn source() -> String {
     let kernel = format!("{SHADER}\n{}", super::rounds::SHADER);
     #[cfg(feature = "test-kernels")]
-    return format!("{kernel}\n{}", super::chain_probe::SHADER);
+    return format!("{kernel}\n{PROBE_SHADER}");
     #[cfg(not(feature = "test-kernels"))]
     kernel
 }

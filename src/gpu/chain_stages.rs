@@ -1,9 +1,9 @@
 //! Host side of `shaders/chain_stages.wgsl`: runs every function of the spatial prelude (`shaders/chain.wgsl`)
-//! once per case, on one chain, and reads back what they computed. It exists for `tests/gpu_chain_stages.rs`,
+//! once per case, on one chain, and reads back what they computed. It exists for `tests/gpu_kernels/gpu_chain_stages.rs`,
 //! which holds each function against its f64 twin in [`crate::cpu`], so that a failure names the function.
 //!
 //! Keep the `Gpu*` structs in sync with `ChainStageParams`, `ChainStageIn` and `ChainStageOut` in
-//! shaders/chain_stages.wgsl (tests/gpu_layout.rs).
+//! shaders/chain_stages.wgsl (tests/structure/gpu_layout.rs).
 
 use anyhow::{bail, Context};
 use bytemuck::{Pod, Zeroable};

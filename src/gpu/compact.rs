@@ -4,7 +4,7 @@
 //! sized on the device). With field files it writes every field where the one-pass kernel would (the first pass
 //! writes the outside values of the other cells); without, the measures stay in compacted columns and the
 //! reductions read those alone. Summaries and fields are the same bytes either way
-//! (`tests/compacted_sweeps_match.rs`); only the arithmetic (and, without field files, the stores and reads)
+//! (`tests/gpu_kernels/compacted_sweeps_match.rs`); only the arithmetic (and, without field files, the stores and reads)
 //! spent on cells outside 𝒜 goes. This file sizes the compaction's buffers, binds them, records its five passes
 //! and reads the list back for the host.
 

@@ -1,7 +1,7 @@
 //! Host side of `shaders/heatmap.wgsl`: renders a field through a colormap into an off-screen RGBA8 texture and
 //! reads it back. The colour rule and its CPU twin live in [`crate::colour::heat`].
 //!
-//! Keep [`GpuHeatParams`] in sync with `struct HeatParams` in shaders/heatmap.wgsl (tests/gpu_layout.rs).
+//! Keep [`GpuHeatParams`] in sync with `struct HeatParams` in shaders/heatmap.wgsl (tests/structure/gpu_layout.rs).
 
 use anyhow::{bail, Context};
 use bytemuck::{Pod, Zeroable};

@@ -3,7 +3,7 @@
 //! Newton's method are documented once, in [`crate::spec::manifold`].
 //!
 //! Keep the `Gpu*` structs in sync with `ManifoldParams`, `ManifoldJoint` and `ManifoldPoint` in
-//! shaders/manifold.wgsl (tests/gpu_layout.rs).
+//! shaders/manifold.wgsl (tests/structure/gpu_layout.rs).
 
 use anyhow::{bail, Context};
 use bytemuck::{Pod, Zeroable};
@@ -557,7 +557,7 @@ impl ManifoldKernel<'_> {
 }
 
 /// The statistics of a chunk's per-sample measures (`stats` per sample: `ManifoldChunk::values`), folded on the
-/// host: the CPU twin of `run_reduced` (tests/manifold_reductions_match_the_host.rs).
+/// host: the CPU twin of `run_reduced` (tests/gpu_kernels/manifold_reductions_match_the_host.rs).
 pub fn host_stats(values: &[f32], start: u64, stats: usize) -> Vec<ManifoldStat> {
     let mut out = vec![ManifoldStat::default(); stats];
     for (i, v) in values.chunks_exact(stats).enumerate() {

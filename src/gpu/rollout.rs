@@ -3,7 +3,7 @@
 //! The mathematics lives in [`crate::cpu::control`] and [`crate::sim`].
 //!
 //! Keep the `Gpu*` structs in sync with `Params`, `RolloutIn` and `RolloutState` in shaders/rollout.wgsl
-//! (tests/gpu_layout.rs). The limits, flag and divergence codes are written into the WGSL from the constants
+//! (tests/structure/gpu_layout.rs). The limits, flag and divergence codes are written into the WGSL from the constants
 //! here ([`specialise`]).
 
 use std::collections::HashMap;

@@ -1,10 +1,10 @@
 //! Host side of `shaders/stages.wgsl`: runs one group of the prelude's functions (`shaders/arm.wgsl`) per case,
-//! one case per invocation, and reads back what they computed. It exists for `tests/gpu_stages.rs`, which holds
+//! one case per invocation, and reads back what they computed. It exists for `tests/gpu_kernels/gpu_stages.rs`, which holds
 //! each function against its f64 twin in [`crate::cpu`], so that a failure names the function ("H is off")
 //! rather than a measure at a grid cell.
 //!
 //! Keep the `Gpu*` structs in sync with `StageParams`, `StageIn` and `StageOut` in shaders/stages.wgsl
-//! (tests/gpu_layout.rs).
+//! (tests/structure/gpu_layout.rs).
 
 use anyhow::{bail, Context};
 use bytemuck::{Pod, Zeroable};

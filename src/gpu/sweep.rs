@@ -2,7 +2,7 @@
 //! force points). The mathematics lives in [`crate::cpu`]; this file only lays out buffers and dispatches.
 //!
 //! Keep the `Gpu*` structs in sync with the WGSL structs of the same name (without the prefix) in
-//! `shaders/sweep.wgsl`; `tests/gpu_layout.rs` checks sizes and offsets against naga's layouter.
+//! `shaders/sweep.wgsl`; `tests/structure/gpu_layout.rs` checks sizes and offsets against naga's layouter.
 
 use anyhow::{bail, Context};
 use bytemuck::{Pod, Zeroable};
@@ -369,7 +369,7 @@ impl<'g> SweepKernel<'g> {
     /// the host's one pass; measured: 25.6 M/s host-reduced against 16–18 M/s device-reduced on a 2048² sweep,
     /// before compaction). This applies to chunks whose fields are at their cells (field files, or compaction
     /// off); compacted columns are always reduced on the device ([`SweepKernel::compaction`]).
-    /// The summaries are the same bytes either way (`tests/device_reductions_match_the_host.rs`).
+    /// The summaries are the same bytes either way (`tests/gpu_kernels/device_reductions_match_the_host.rs`).
     pub fn device_reductions(&mut self, on: bool) {
         self.device_reduce = on;
     }

@@ -1,7 +1,7 @@
 //! Host side of `shaders/udiv.wgsl`: the constants with which a kernel divides by a run-time divisor d using a
 //! multiply-high and two shifts (Granlund & Montgomery, "Division by invariant integers using multiplication",
 //! PLDI 1994, fig. 4.1), and [`Divisor::divide`], the CPU twin of the WGSL `udiv`, written step for step like it
-//! so that the test of the twin against `/` (tests/integer_division_is_exact.rs) tests the kernel's arithmetic.
+//! so that the test of the twin against `/` (tests/f64_reference/integer_division_is_exact.rs) tests the kernel's arithmetic.
 //! The sweep kernel unravels every cell's flat index with it: on lavapipe a u32 division is a scalar loop over
 //! the SIMD lanes, and it took a third of the membership pass.
 

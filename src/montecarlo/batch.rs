@@ -8,8 +8,7 @@ use indicatif::ProgressBar;
 use rayon::prelude::*;
 
 use super::chain_batch::chain_batch;
-use super::spatial;
-use super::study::{Disturbance, Study, StudyArm};
+use super::study::{Disturbance, PlanarStudyArm, Rollout, Study, StudyArm};
 use super::table::Row;
 use crate::cpu::control::{Metric, PhiDot};
 use crate::gpu::chain_rollout::ChainRolloutKernel;
@@ -18,43 +17,92 @@ use crate::gpu::rollout::{
     FLAG_DYN, FLAG_INERTIA, FLAG_PHI_DOT_ZERO,
 };
 use crate::gpu::Gpu;
-use crate::sim::{run as sim_run, step_at, InverseName, Sim, SimResult};
+use crate::sim::{step_at, InverseName, Sim, SimResult};
 
 pub use super::outcome::SavedTrajectory;
 use super::outcome::{
     grouped, outcome_row, slot_trajectory, trajectory_header, trajectory_line, trajectory_name,
-    KeyedTrajectory,
+    Job, KeyedTrajectory,
 };
 
-/// Who runs the rollouts: the compiled GPU kernel (built once per study), or the f64 path.
-pub enum Exec<'g> {
-    Gpu(RolloutKernel<'g>),
-    /// The spatial rollout kernel, for a URDF arm's study.
-    Chain(ChainRolloutKernel<'g>),
-    Cpu,
-}
+/// The rows of a run of rollouts, and the trajectories they save keyed by disturbance.
+pub type Batch = anyhow::Result<(Vec<Row>, Vec<KeyedTrajectory>)>;
 
-impl<'g> Exec<'g> {
+/// What runs a study's rollouts, as a [`crate::spec::ChunkEngine`] runs a sweep's cells: the GPU kernel of the
+/// arm's family ([`RolloutKernel`] for planar arms, [`ChainRolloutKernel`] for chains) or the f64 path
+/// ([`F64`]). The driver ([`run_batches`], `resume`) takes whichever [`Exec::new`] picks, through this trait.
+pub trait RolloutEngine: Sync {
     /// Disturbances one run takes at once, the unit of work on the device (not the unit written to disk,
     /// `batch`): on the GPU as many as fill one dispatch of the device
     /// ([`crate::gpu::rollout::device_rollouts`], every strategy and side of a disturbance in it), on the f64
     /// path one batch.
-    pub fn disturbances_per_run(&self, study: &Study) -> usize {
-        match self {
-            Exec::Gpu(kernel) => (kernel.capacity() / study.variants(0).len().max(1)).max(1),
-            Exec::Chain(kernel) => (kernel.capacity() / study.variants(0).len().max(1)).max(1),
-            Exec::Cpu => study.cfg.batch,
-        }
+    fn disturbances_per_run(&self, study: &Study) -> usize;
+    /// Every rollout of `ds` (`save`: with the trajectories the study asks for): their rows, and the trajectories
+    /// keyed by disturbance.
+    fn run(&self, study: &Study, ds: &[Disturbance], bar: &ProgressBar, save: bool) -> Batch;
+}
+
+/// Disturbances that fill a kernel's `capacity` rollouts, every rollout of each in it.
+fn per_dispatch(capacity: usize, study: &Study) -> usize {
+    (capacity / study.variants(0).len().max(1)).max(1)
+}
+
+impl RolloutEngine for RolloutKernel<'_> {
+    fn disturbances_per_run(&self, study: &Study) -> usize {
+        per_dispatch(self.capacity(), study)
     }
 
+    fn run(&self, study: &Study, ds: &[Disturbance], bar: &ProgressBar, save: bool) -> Batch {
+        gpu_batch(study, ds, self, bar, save)
+    }
+}
+
+impl RolloutEngine for ChainRolloutKernel<'_> {
+    fn disturbances_per_run(&self, study: &Study) -> usize {
+        per_dispatch(self.capacity(), study)
+    }
+
+    fn run(&self, study: &Study, ds: &[Disturbance], bar: &ProgressBar, save: bool) -> Batch {
+        let StudyArm::Spatial(s) = &study.arm else {
+            anyhow::bail!("the spatial rollout kernel runs the studies of spatial arms");
+        };
+        chain_batch(study, s, ds, self, (bar, save))
+    }
+}
+
+/// The f64 path: every rollout on [`crate::sim`], rayon across rollouts.
+pub struct F64;
+
+impl RolloutEngine for F64 {
+    fn disturbances_per_run(&self, study: &Study) -> usize {
+        study.cfg.batch
+    }
+
+    fn run(&self, study: &Study, ds: &[Disturbance], bar: &ProgressBar, save: bool) -> Batch {
+        cpu_batch(study, ds, bar, save)
+    }
+}
+
+/// The engine of a study's run: the GPU kernel of its arm's family (built once per study), or the f64 path.
+pub struct Exec<'g>(Box<dyn RolloutEngine + 'g>);
+
+impl<'g> Exec<'g> {
+    /// The GPU kernel for the study's arm family where there is a GPU, else the f64 path.
     pub fn new(study: &Study, gpu: Option<&'g Gpu>) -> anyhow::Result<Exec<'g>> {
-        Ok(match (gpu, &study.arm) {
-            (Some(g), StudyArm::Planar { .. }) => Exec::Gpu(RolloutKernel::new(g, study.n())?),
-            (Some(g), StudyArm::Spatial(s)) => {
-                Exec::Chain(ChainRolloutKernel::new(g, &s.arm.chain)?)
-            }
-            (None, _) => Exec::Cpu,
+        Ok(match gpu {
+            Some(g) => Exec(study.arm.family().gpu_engine(g)?),
+            None => Exec::f64(),
         })
+    }
+
+    /// The f64 path.
+    pub fn f64() -> Exec<'static> {
+        Exec(Box::new(F64))
+    }
+
+    /// [`RolloutEngine::disturbances_per_run`] of the engine.
+    pub fn disturbances_per_run(&self, study: &Study) -> usize {
+        self.0.disturbances_per_run(study)
     }
 }
 
@@ -120,16 +168,7 @@ fn exec_batch(
     exec: &Exec,
     (bar, save): (&ProgressBar, bool),
 ) -> anyhow::Result<(Vec<Row>, Vec<KeyedTrajectory>)> {
-    match (exec, &study.arm) {
-        (Exec::Gpu(kernel), _) => gpu_batch(study, ds, kernel, bar, save),
-        (Exec::Chain(kernel), StudyArm::Spatial(s)) => {
-            chain_batch(study, s, ds, kernel, (bar, save))
-        }
-        (Exec::Chain(_), StudyArm::Planar { .. }) => {
-            anyhow::bail!("the spatial rollout kernel runs URDF arms' studies")
-        }
-        (Exec::Cpu, _) => cpu_batch(study, ds, bar, save),
-    }
+    exec.0.run(study, ds, bar, save)
 }
 
 /// Every rollout of `ds` in one kernel run: one group per strategy and side (the rollouts without optimisation,
@@ -141,7 +180,7 @@ fn gpu_batch(
     bar: &ProgressBar,
     save: bool,
 ) -> anyhow::Result<(Vec<Row>, Vec<KeyedTrajectory>)> {
-    let StudyArm::Planar { templates, .. } = &study.arm else {
+    let StudyArm::Planar(PlanarStudyArm { templates, .. }) = &study.arm else {
         anyhow::bail!("the planar rollout kernel runs planar studies");
     };
     let every = study.cfg.trajectory_every;
@@ -167,9 +206,9 @@ fn gpu_batch(
     let (states, traj) = kernel.run(&inputs, &groups, slots, bar)?;
     let mut rows = Vec::new();
     let mut saved = Vec::new();
-    for ((d, index, inv, o, slot), (st, inp)) in jobs.into_iter().zip(states.iter().zip(&inputs)) {
-        let tmpl = &templates[inv];
-        let r = gpu_row(study, tmpl, (d, index, inv, o), st, inp);
+    for (Job { d, rollout, slot }, (st, inp)) in jobs.into_iter().zip(states.iter().zip(&inputs)) {
+        let tmpl = &templates[rollout.strategy];
+        let r = gpu_row(study, tmpl, (d, rollout), st, inp);
         if let Some(slot) = slot {
             let text = slot_trajectory(
                 &traj,
@@ -177,7 +216,10 @@ fn gpu_batch(
                 (st.diverged, st.div_step),
                 (tmpl.steps, every, study.n()),
             );
-            saved.push((d.k, (trajectory_name(d.k, &r.strategy, o), text)));
+            saved.push((
+                d.k,
+                (trajectory_name(d.k, &r.strategy, rollout.optimised), text),
+            ));
         }
         rows.push(r);
     }
@@ -237,12 +279,12 @@ fn gpu_input(
 fn gpu_row(
     study: &Study,
     tmpl: &Sim,
-    (d, index, inv, o): (&Disturbance, usize, usize, bool),
+    (d, rollout): (&Disturbance, Rollout),
     st: &GpuRolloutState,
     inp: &GpuRolloutIn,
 ) -> Row {
     outcome_row(
-        Row::base(study, d, index, inv, o),
+        Row::base(study, d, rollout),
         (tmpl.steps, tmpl.dt),
         &st.into(),
         [inp.on, inp.kg_on, inp.off],
@@ -256,14 +298,9 @@ fn cpu_batch(
     bar: &ProgressBar,
     save: bool,
 ) -> anyhow::Result<(Vec<Row>, Vec<KeyedTrajectory>)> {
-    let jobs: Vec<(&Disturbance, usize, usize, bool)> = ds
+    let jobs: Vec<(&Disturbance, Rollout)> = ds
         .iter()
-        .flat_map(|d| {
-            study
-                .variants(d.k)
-                .into_iter()
-                .map(move |(i, inv, o)| (d, i, inv, o))
-        })
+        .flat_map(|d| study.variants(d.k).into_iter().map(move |r| (d, r)))
         .collect();
     let out: Vec<(Row, Option<SavedTrajectory>)> = jobs
         .par_iter()
@@ -281,20 +318,15 @@ fn cpu_batch(
 /// One rollout on the f64 path: its row and, if its disturbance saves them, its trajectory.
 fn cpu_rollout(
     study: &Study,
-    (d, index, inv, o): (&Disturbance, usize, usize, bool),
+    (d, rollout): (&Disturbance, Rollout),
     bar: &ProgressBar,
     save: bool,
 ) -> anyhow::Result<(Row, Option<SavedTrajectory>)> {
+    let o = rollout.optimised;
     let every = study.cfg.trajectory_every;
-    let res = match &study.arm {
-        StudyArm::Planar { .. } => sim_run(&study.sim(d, inv, o)?, every),
-        StudyArm::Spatial(s) => sim_run(
-            &spatial::sim(&study.cfg, &study.strategies[inv], s, d, o)?,
-            every,
-        ),
-    };
+    let res = study.arm.family().rollout_f64(study, d, rollout, every)?;
     bar.inc(res.steps as u64);
-    let r = cpu_row(study, (d, index, inv, o), &res);
+    let r = cpu_row(study, (d, rollout), &res);
     let saved = (save && study.cfg.save_trajectories.contains(&d.k)).then(|| {
         let mut text = trajectory_header(study.n());
         for row in &res.rows {
@@ -308,12 +340,8 @@ fn cpu_rollout(
 }
 
 /// The row of an f64 rollout from its result (the samples at the switches give ‖e‖ and s there).
-fn cpu_row(
-    study: &Study,
-    (d, index, inv, o): (&Disturbance, usize, usize, bool),
-    res: &SimResult,
-) -> Row {
-    let mut r = Row::base(study, d, index, inv, o);
+fn cpu_row(study: &Study, (d, rollout): (&Disturbance, Rollout), res: &SimResult) -> Row {
+    let mut r = Row::base(study, d, rollout);
     r.max_e = res.max_e_norm;
     r.t_max_e = res.t_max_e_norm;
     r.rms_e = res.rms_e_norm;

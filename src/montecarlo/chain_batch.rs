@@ -6,8 +6,10 @@
 use indicatif::ProgressBar;
 
 use super::disturbance::{Disturbance, ForcePoint, SpatialStudyArm};
-use super::outcome::{grouped, outcome_row, slot_trajectory, trajectory_name, KeyedTrajectory};
-use super::study::Study;
+use super::outcome::{
+    grouped, outcome_row, slot_trajectory, trajectory_name, Job, KeyedTrajectory,
+};
+use super::study::{Rollout, Study};
 use super::table::Row;
 use crate::gpu::chain_rollout::{
     flags, params, reason, ChainGroup, ChainRolloutKernel, GpuChainRolloutIn, GpuChainRolloutState,
@@ -42,8 +44,8 @@ pub fn chain_batch(
     let (states, traj) = kernel.run(&inputs, &groups, slots, bar)?;
     let mut rows = Vec::with_capacity(jobs.len());
     let mut saved = Vec::new();
-    for ((d, index, inv, o, slot), (st, inp)) in jobs.into_iter().zip(states.iter().zip(&inputs)) {
-        let r = chain_row(study, (d, index, inv, o), st, inp);
+    for (Job { d, rollout, slot }, (st, inp)) in jobs.into_iter().zip(states.iter().zip(&inputs)) {
+        let r = chain_row(study, (d, rollout), st, inp);
         if let Some(slot) = slot {
             let text = slot_trajectory(
                 &traj,
@@ -51,7 +53,10 @@ pub fn chain_batch(
                 (st.diverged, st.div_step),
                 (study.steps(), every, study.n()),
             );
-            saved.push((d.k, (trajectory_name(d.k, &r.strategy, o), text)));
+            saved.push((
+                d.k,
+                (trajectory_name(d.k, &r.strategy, rollout.optimised), text),
+            ));
         }
         rows.push(r);
     }
@@ -88,13 +93,13 @@ fn chain_input(study: &Study, d: &Disturbance, o: bool, slot: Option<usize>) -> 
 /// The row of a rollout from its final state, with where it first left its joint limits.
 fn chain_row(
     study: &Study,
-    (d, index, inv, o): (&Disturbance, usize, usize, bool),
+    (d, rollout): (&Disturbance, Rollout),
     st: &GpuChainRolloutState,
     inp: &GpuChainRolloutIn,
 ) -> Row {
     let dt = study.dt();
     let mut r = outcome_row(
-        Row::base(study, d, index, inv, o),
+        Row::base(study, d, rollout),
         (study.steps(), dt),
         &st.into(),
         [inp.on, inp.kg_on, inp.off],

@@ -76,11 +76,18 @@ impl Segment {
 }
 
 /// The arm of a study, with one template simulation per strategy (its force, q0 and gains are replaced per
-/// rollout).
+/// rollout); what the driver needs of it is its [`super::family::StudyFamily`] ([`StudyArm::family`]).
 #[derive(Clone)]
 pub enum StudyArm {
-    Planar { model: Model, templates: Vec<Sim> },
+    Planar(PlanarStudyArm),
     Spatial(Box<SpatialStudyArm>),
+}
+
+/// A planar arm's study parts.
+#[derive(Clone)]
+pub struct PlanarStudyArm {
+    pub model: Model,
+    pub templates: Vec<Sim>,
 }
 
 /// A URDF arm's study parts.

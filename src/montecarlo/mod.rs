@@ -23,6 +23,7 @@ pub mod batch;
 pub mod chain_batch;
 pub mod config;
 pub mod disturbance;
+pub mod family;
 pub mod outcome;
 pub mod output;
 pub mod report;
@@ -35,7 +36,7 @@ pub mod study;
 pub mod summary;
 pub mod table;
 
-pub use batch::{run_baseline, run_batch, run_batches, Exec, SavedTrajectory};
+pub use batch::{run_baseline, run_batch, run_batches, Exec, RolloutEngine, SavedTrajectory, F64};
 pub use config::{
     BranchChoice, Cone, Dist, ForceDist, InitialDist, QFree, StudyConfig, StudyTrajectory,
 };
@@ -44,6 +45,8 @@ pub use report::{report, run_and_report, RunMode, RunRecord};
 pub use resume::run_study;
 pub use shard::{merge, shard_range};
 pub use strategy::{Strategy, StrategySpec};
-pub use study::{strategies, Disturbance, ForcePoint, Segment, SpatialStudyArm, Study, StudyArm};
+pub use study::{
+    strategies, Disturbance, ForcePoint, Rollout, Segment, SpatialStudyArm, Study, StudyArm,
+};
 pub use summary::{pairs, quantiles, summary, RatioHistogram, StudySummary, RATIO_BINS};
 pub use table::{column_values, columns, read_rows, rows_csv, rows_npy, Column, Row, Table};

@@ -4,7 +4,7 @@
 use std::fmt::Display;
 
 use super::disturbance::Disturbance;
-use super::study::Study;
+use super::study::{Rollout, Study};
 use super::table::Row;
 use crate::gpu::chain_rollout::GpuChainRolloutState;
 use crate::gpu::rollout::GpuRolloutState;
@@ -45,7 +45,12 @@ macro_rules! outcome_of {
 outcome_of!(GpuRolloutState, GpuChainRolloutState);
 
 /// A rollout of a GPU batch: its disturbance, (index, strategy, optimised) and its trajectory slot.
-pub type Job<'d> = (&'d Disturbance, usize, usize, bool, Option<usize>);
+pub struct Job<'d> {
+    pub d: &'d Disturbance,
+    pub rollout: Rollout,
+    /// The rollout's trajectory slot, where it saves one.
+    pub slot: Option<usize>,
+}
 
 /// A GPU batch's inputs, its jobs in input order, its groups and the trajectory slots it uses.
 pub type Grouped<'d, I, G> = (Vec<I>, Vec<Job<'d>>, Vec<G>, usize);
@@ -66,14 +71,15 @@ pub fn grouped<'d, I, G>(
         for side in [false, true] {
             let start = inputs.len();
             for d in ds {
-                for (index, inv, o) in study.variants(d.k) {
-                    if inv != ii || o != side {
+                for rollout in study.variants(d.k) {
+                    let o = rollout.optimised;
+                    if rollout.strategy != ii || o != side {
                         continue;
                     }
                     let save = save && study.cfg.save_trajectories.contains(&d.k);
                     let slot = save.then_some(slots);
                     inputs.push(input(d, ii, o, slot));
-                    jobs.push((d, index, inv, o, slot));
+                    jobs.push(Job { d, rollout, slot });
                     slots += save as usize;
                 }
             }

@@ -10,7 +10,9 @@ use rand_chacha::ChaCha8Rng;
 
 use super::config::{BranchChoice, QFree, StudyConfig, StudyTrajectory};
 use super::disturbance::{onset_and_off, rollout_config};
-pub use super::disturbance::{Disturbance, ForcePoint, Segment, SpatialStudyArm, StudyArm};
+pub use super::disturbance::{
+    Disturbance, ForcePoint, PlanarStudyArm, Segment, SpatialStudyArm, StudyArm,
+};
 use super::strategy::{resolve, Strategy};
 use crate::cpu::ik::{solve_last_two, Branch};
 use crate::cpu::kinematics::BodyPoint;
@@ -24,6 +26,15 @@ pub struct Study {
     pub arm: StudyArm,
     /// The strategies each disturbance runs with, in index order.
     pub strategies: Vec<Strategy>,
+}
+
+/// One rollout of a study: its row's index (over every disturbance, strategy and side), the position of its
+/// strategy, and whether it optimises (k_g ≠ 0).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rollout {
+    pub index: usize,
+    pub strategy: usize,
+    pub optimised: bool,
 }
 
 /// The strategies of a study, in the order the rollouts index them ([`super::strategy`]).
@@ -59,7 +70,7 @@ impl Study {
         // the template's q0 is a placeholder: check the trajectory's start can be reached at all by one draw
         let study = Study {
             cfg,
-            arm: StudyArm::Planar { model, templates },
+            arm: StudyArm::Planar(PlanarStudyArm { model, templates }),
             strategies,
         };
         study.disturbance(0)?;
@@ -68,16 +79,13 @@ impl Study {
 
     /// The arm's joints.
     pub fn n(&self) -> usize {
-        match &self.arm {
-            StudyArm::Planar { model, .. } => model.n(),
-            StudyArm::Spatial(s) => s.arm.chain.n(),
-        }
+        self.arm.family().n()
     }
 
     /// The planar arm, for a planar study.
     pub fn planar(&self) -> Option<&Model> {
         match &self.arm {
-            StudyArm::Planar { model, .. } => Some(model),
+            StudyArm::Planar(p) => Some(&p.model),
             StudyArm::Spatial(_) => None,
         }
     }
@@ -89,10 +97,7 @@ impl Study {
 
     /// The steps of every rollout (duration / dt, the same for every strategy).
     pub fn steps(&self) -> usize {
-        match &self.arm {
-            StudyArm::Planar { templates, .. } => templates[0].steps,
-            StudyArm::Spatial(s) => s.templates[0].steps,
-        }
+        self.arm.family().steps()
     }
 
     /// The simulation time step (s).
@@ -116,7 +121,7 @@ impl Study {
     }
 
     /// q0 of a disturbance: free joints (and branch) drawn until the last two joints reach the trajectory's start.
-    fn draw_q0(
+    pub(super) fn draw_q0(
         &self,
         model: &Model,
         x0: Vector2<f64>,
@@ -157,18 +162,11 @@ impl Study {
     pub fn disturbance(&self, k: usize) -> anyhow::Result<Disturbance> {
         let mut r = ChaCha8Rng::seed_from_u64(self.cfg.seed);
         r.set_stream(k as u64);
-        match &self.arm {
-            StudyArm::Planar { model, templates } => {
-                let x0 = templates[0].trajectory.at(0.0).x;
-                let q0 = self.draw_q0(model, x0, &mut r)?;
-                Ok(self.planar_force(model, k, q0, &mut r))
-            }
-            StudyArm::Spatial(s) => super::spatial::disturbance(&self.cfg, s, k, &mut r),
-        }
+        self.arm.family().disturbance(self, k, &mut r)
     }
 
     /// The force of a planar disturbance (after its q0, from the same stream).
-    fn planar_force(
+    pub(super) fn planar_force(
         &self,
         model: &Model,
         k: usize,
@@ -206,12 +204,19 @@ impl Study {
         }
     }
 
-    /// The rollouts of disturbance k: (index, strategy position, optimised).
-    pub fn variants(&self, k: usize) -> Vec<(usize, usize, bool)> {
+    /// The rollouts of disturbance k, per strategy without and with optimisation (only with it in an unpaired
+    /// study).
+    pub fn variants(&self, k: usize) -> Vec<Rollout> {
         let ns = self.strategies.len();
         (0..ns)
-            .flat_map(|i| [false, true].map(|o| ((k * ns + i) * 2 + o as usize, i, o)))
-            .filter(|v| self.cfg.paired || v.2)
+            .flat_map(|strategy| {
+                [false, true].map(|optimised| Rollout {
+                    index: (k * ns + strategy) * 2 + optimised as usize,
+                    strategy,
+                    optimised,
+                })
+            })
+            .filter(|r| self.cfg.paired || r.optimised)
             .collect()
     }
 

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::{bail, Context};
 
-use super::study::{Disturbance, ForcePoint, Study};
+use super::study::{Disturbance, ForcePoint, Rollout, Study};
 use crate::model::Model;
 
 /// One rollout's outcome: the row of `rollouts.csv`.
@@ -82,7 +82,12 @@ impl Row {
     }
 
     /// The row of a rollout of disturbance `d` before it has run (its outcome NaN).
-    pub fn base(study: &Study, d: &Disturbance, index: usize, st: usize, optimised: bool) -> Row {
+    pub fn base(study: &Study, d: &Disturbance, rollout: Rollout) -> Row {
+        let Rollout {
+            index,
+            strategy: st,
+            optimised,
+        } = rollout;
         let strategy = &study.strategies[st];
         Row {
             index,

@@ -36,7 +36,7 @@ pub use trajectory::Trajectory;
 
 /// Runs the simulation, logging every `every`-th step (and the last state): on the fixed-size loop of [`fixed`]
 /// where it covers the arm and the controller, else on [`run_general`] (the same numbers, bit for bit;
-/// `tests/fixed_size_rollouts_agree.rs` holds them together).
+/// `tests/f64_reference/fixed_size_rollouts_agree.rs` holds them together).
 pub fn run<const D: usize, A: SimArm<D>>(sim: &Sim<D, A>, every: usize) -> SimResult {
     fixed::run(sim, every).unwrap_or_else(|| run_general(sim, every))
 }

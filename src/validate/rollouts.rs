@@ -249,8 +249,8 @@ fn three_runs(
     for (study, alt) in &studies {
         let ks: Vec<usize> = (0..study.cfg.rollouts).collect();
         out[0].extend(run_batch(study, &ks, &Exec::new(study, Some(gpu))?, &bar)?.0);
-        out[1].extend(run_batch(study, &ks, &Exec::Cpu, &bar)?.0);
-        out[2].extend(run_batch(alt, &ks, &Exec::Cpu, &bar)?.0);
+        out[1].extend(run_batch(study, &ks, &Exec::f64(), &bar)?.0);
+        out[2].extend(run_batch(alt, &ks, &Exec::f64(), &bar)?.0);
     }
     bar.finish_and_clear();
     Ok(out)

@@ -15,6 +15,16 @@
 //! least value over its seeds (held: cells × points × 5 floats), from which `cells_within_1_2_min` (cells whose
 //! least value v satisfies v ≤ 1.2·min, compared as `(v as f64) <= 1.2 * (min as f64)`) and the pictures'
 //! min-projections come.
+//!
+//! **What it shares with the planar driver, and why it is a driver of its own.** It shares the exact sum of the
+//! mean ([`ExactSum`]), the measures' order ([`MEASURES`]), the arm seam (`crate::model::load_spatial`), the
+//! atomic output directory and the provenance of `run.json`. It differs where the redundant space does: a
+//! planar arm's 𝒜 is a grid of cells closed in closed form (two branches, one configuration per cell and
+//! branch, every cell's fate known before any is evaluated, so the statistics reduce on the device in any order);
+//! a chain's is found by Newton from several seeds per cell (a sample can fail to converge, leave the limits or
+//! land on another component; a cell keeps its least value over seeds), so its samples carry a status, its
+//! fields have a seed axis, and its minima are refined on the manifold in f64 afterwards. Its summary, fields and
+//! pictures follow from those differences, not from a copy of the planar ones.
 
 use std::time::Instant;
 
