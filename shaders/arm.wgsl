@@ -2,7 +2,7 @@
 // generated from the Rust side (N, the arm's link count, WG, MAX_LINKS and each kernel's own: see the Rust
 // constants named in kernel_source's callers), then this prelude, then the kernel (shaders/sweep.wgsl,
 // shaders/rollout.wgsl, shaders/stages.wgsl). Every function is a port of an f64 twin in crate::cpu (named in
-// its comment), where the mathematics and the equation numbers are documented; tests/gpu_stages.rs holds each
+// its comment), where the mathematics and the equation numbers are documented; tests/gpu_kernels/gpu_stages.rs holds each
 // one against its twin on random arms.
 //
 // Each kernel supplies the link parameters through `fn link(k: u32) -> vec4<f32>` (length, mass, com, inertia)

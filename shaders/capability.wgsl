@@ -12,7 +12,7 @@
 //          to), the argmin is reset and TIES set to the new minimum;
 //   claim  every sample whose bits equal its voxel's minimum atomicMins its index into ARGS: ties go to the
 //          smallest index, whatever the order of the invocations and the split into chunks.
-// Keep CapParams in sync with GpuCapParams in src/gpu/capability.rs (tests/gpu_layout.rs).
+// Keep CapParams in sync with GpuCapParams in src/gpu/capability.rs (tests/structure/gpu_layout.rs).
 
 struct CapParams {
     // the chunk's first sample index and its number of samples

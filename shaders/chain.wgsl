@@ -3,7 +3,7 @@
 // planar arms'. crate::gpu::chain_kernel_source writes a header of constants generated from the Rust side (N the
 // joint count, M the task dimension 3 or 6, WG, MAX_LINKS, CHAIN_HEADER, CHAIN_STRIDE and each kernel's own),
 // then this prelude, then the kernel. Every function is a port of an f64 twin in crate::cpu (named in its
-// comment), where the mathematics is documented; tests/gpu_chain_stages.rs holds each one against its twin on
+// comment), where the mathematics is documented; tests/gpu_kernels/gpu_chain_stages.rs holds each one against its twin on
 // the Panda and on random chains.
 //
 // The chain (crate::gpu::chain::pack) is an array of vec4<f32> the kernel supplies through
@@ -423,7 +423,7 @@ fn compressed_max(a: mat3x3<f32>, w: vec3<f32>) -> f32 {
 // vector it uses: ‖A v‖²/‖v‖² for v the null vector of B − λ₁ I, accurate where λ₁ stands apart from λ₂; and
 // the compression of B orthogonal to the null vector of B − λ₃ I, accurate where λ₁ and λ₂ meet — the case of a
 // minimum of s, where the largest singular value is typically double. Where both vectors vanish (all three
-// eigenvalues equal) λ₁ of the cubic is exact. tests/gpu_chain_stages.rs holds it within 32 u of the SVD on
+// eigenvalues equal) λ₁ of the cubic is exact. tests/gpu_kernels/gpu_chain_stages.rs holds it within 32 u of the SVD on
 // random matrices, on spectra with a double, a triple, a zero and a nearly double largest value at scales
 // 10⁻³⁵ … 10³⁵, and on signed permutations with one entry perturbed by 10⁻¹⁴ … 10⁻²⁵ (equal diagonals of B, the
 // case of the p² guard). In the benchmark's kernel under lavapipe the three σ_max cost about 7 % of the time (a

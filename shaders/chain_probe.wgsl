@@ -1,7 +1,7 @@
 // The chain rollout kernel's test entry point, appended to shaders/chain_rollout.wgsl only in builds with the
 // `test-kernels` feature (the tests enable it): src/gpu/chain_probe.rs is its host.
 
-// The stages of one controller evaluation, for tests/gpu_chain_rollouts_match_the_f64_path.rs: at q = q0 (as f32,
+// The stages of one controller evaluation, for tests/gpu_kernels/gpu_chain_rollouts_match_the_f64_path.rs: at q = q0 (as f32,
 // not fixed point), q̇ = states[id].qd, t = 0 and k_g = inputs[id].kg, writes PROBE_FLOATS floats per rollout into
 // `traj`: τ (N), ∇S at q (N, unweighted by K), q̈ of the first RK4 stage under τ + J_Fᵀ F₀ (N, the force acting
 // where on = 0), then ‖e‖, S, the divergence code and 0.

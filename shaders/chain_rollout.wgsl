@@ -28,7 +28,7 @@
 // OPTIMISED = 0 compiles the rollouts without optimisation with no gradient code, N_POINTS fixes the loops over
 // the optimised points. Loops run over the full 0..N with masks and index no private array by a run-time value;
 // backward loops count an i32 down so that the index is the loop's counter (shaders/chain.wgsl's header says why).
-// Keep the structs in sync with src/gpu/chain_rollout.rs (tests/gpu_layout.rs checks them against naga).
+// Keep the structs in sync with src/gpu/chain_rollout.rs (tests/structure/gpu_layout.rs checks them against naga).
 
 // The step loop, the records and the fixed-point scale of q (Q_SCALE, Q_TURN) are shaders/rounds.wgsl's, appended
 // by the host; this kernel supplies its hooks below (State … advance).

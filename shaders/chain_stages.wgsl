@@ -1,10 +1,10 @@
 // Stage tests of the spatial prelude: one invocation per case runs every function of shaders/chain.wgsl on the
-// case's configuration and writes what they computed, so that tests/gpu_chain_stages.rs can hold each function
+// case's configuration and writes what they computed, so that tests/gpu_kernels/gpu_chain_stages.rs can hold each function
 // against its f64 twin in crate::cpu and a failure names the function ("H is off") rather than a measure.
 //
 // The host prepends the generated constants (N, M, WG, MAX_LINKS, CHAIN_HEADER, CHAIN_STRIDE: see
 // src/gpu/chain.rs) and shaders/chain.wgsl. Keep the structs in sync with src/gpu/chain_stages.rs
-// (GpuChainStageParams, GpuChainStageIn, GpuChainStageOut); tests/gpu_layout.rs checks them against naga's layout.
+// (GpuChainStageParams, GpuChainStageIn, GpuChainStageOut); tests/structure/gpu_layout.rs checks them against naga's layout.
 
 struct ChainStageParams {
     cases: u32,

@@ -1,6 +1,6 @@
 // Heatmap of a sweep field, drawn off-screen by a full-screen triangle: colormap, hatched mask outside 𝒜 and
 // contour lines. Port of crate::render::heatmap::pixel; the rule is documented there. Keep HeatParams in sync
-// with GpuHeatParams in src/gpu/heatmap.rs (tests/gpu_layout.rs checks it).
+// with GpuHeatParams in src/gpu/heatmap.rs (tests/structure/gpu_layout.rs checks it).
 
 struct HeatParams {
     ni: u32,

@@ -11,7 +11,7 @@
 // The host prepends the generated constants (N, M, WG, MAX_LINKS, CHAIN_HEADER, CHAIN_STRIDE, STATUS_*, RED_WORDS,
 // LANE_SAMPLES, NEWTON: see
 // src/gpu/manifold.rs) and shaders/chain.wgsl. Keep the structs in sync with src/gpu/manifold.rs
-// (GpuManifoldParams, GpuManifoldJoint, GpuManifoldPoint); tests/gpu_layout.rs checks them against naga.
+// (GpuManifoldParams, GpuManifoldJoint, GpuManifoldPoint); tests/structure/gpu_layout.rs checks them against naga.
 
 struct ManifoldParams {
     // samples start .. start + count of this dispatch

@@ -21,7 +21,7 @@
 // bound there kept the driver from unrolling the gradient: 1.3–1.5× on lavapipe). Per step it evaluates the plant
 // and H's Cholesky factor once at q for the controller, the held force and the first RK4 stage (and h(q, q̇) for
 // both), the two gradients of φ̇ at q ± h q̇, and s only at the steps that record it. Keep the structs in sync with
-// src/gpu/rollout.rs (GpuRolloutParams, GpuRolloutIn, GpuRolloutState); tests/gpu_layout.rs checks them against
+// src/gpu/rollout.rs (GpuRolloutParams, GpuRolloutIn, GpuRolloutState); tests/structure/gpu_layout.rs checks them against
 // naga's layout.
 
 // The step loop, the records and the fixed-point scale of q (2²⁸ per radian, wrapped by a turn beyond ±4 rad) are

@@ -1,10 +1,10 @@
 // Stage tests of the prelude: one invocation per case runs one group of shaders/arm.wgsl's functions (the
 // stage, STAGE_* from the host) on the case's arm and inputs and writes what they computed, so that
-// tests/gpu_stages.rs can hold each function against its f64 twin in crate::cpu and a failure names the function.
+// tests/gpu_kernels/gpu_stages.rs can hold each function against its f64 twin in crate::cpu and a failure names the function.
 //
 // The host prepends the generated constants (N, WG, MAX_LINKS, STAGE_*: see src/gpu/stages.rs, `specialise`)
 // and shaders/arm.wgsl. Keep the structs in sync with src/gpu/stages.rs (GpuStageParams, GpuStageIn,
-// GpuStageOut); tests/gpu_layout.rs checks them against naga's layout. Arrays of 2-vectors are stored as
+// GpuStageOut); tests/structure/gpu_layout.rs checks them against naga's layout. Arrays of 2-vectors are stored as
 // (x, y) pairs of f32; matrices row-major with a row stride of MAX_LINKS.
 
 struct StageParams {

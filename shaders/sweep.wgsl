@@ -5,7 +5,7 @@
 // numbers are documented there. The host prepends the generated constants (N, WG, MAX_LINKS, MAX_AXES: see
 // src/gpu/sweep.rs, `specialise`) and shaders/arm.wgsl (kinematics, H, Cholesky, solves, J and X = H⁻¹Jᵀ, the
 // Gram and force sums, the f32 singular rule, σ_max, atan2). Keep the structs in sync with src/gpu/sweep.rs
-// (GpuAxis, GpuLink, GpuPoint, GpuSweepParams); tests/gpu_layout.rs checks them against naga's layouter.
+// (GpuAxis, GpuLink, GpuPoint, GpuSweepParams); tests/structure/gpu_layout.rs checks them against naga's layouter.
 //
 // Output (one f32 array, field-major over the chunk's cells, crate::sweep::Layout): first the measures, field
 // (b·points + k)·5 + [ψ⁺, ψ̄, ψ_F⁺, ψ_F̄, s] for branch b (0 = plus, 1 = minus) and point k; then, only when

@@ -59,7 +59,7 @@ pub fn max_abs(m: &nalgebra::DMatrix<f64>) -> f64 {
 
 /// The GPU for a test. Without an adapter the test fails when `FORCESWEEP_REQUIRE_GPU=1` (CI sets it), and
 /// otherwise says on stderr that the GPU path was not exercised. Tests that need a GPU are run by
-/// [`run_tests`], which reports them as ignored (or failed) before they get here without an adapter; tests
+/// [`run_modules`], which reports them as ignored (or failed) before they get here without an adapter; tests
 /// that take the GPU path when there is one and the CPU path otherwise call this directly.
 pub fn gpu() -> Option<forcesweep::gpu::Gpu> {
     std::env::set_var("NODEVICE_SELECT", "1");
@@ -90,75 +90,76 @@ fn gpu_present() -> bool {
     })
 }
 
-/// A test of a `harness = false` test binary: its name and body (a plain `fn()` that panics on failure, as a
-/// `#[test]` would).
+/// A test: its name and body (a plain `fn()` that panics on failure, as a `#[test]` would).
 pub type TestFn = (&'static str, fn());
 
-/// The `main` of a test binary that holds GPU tests (`harness = false` in Cargo.toml): its CPU tests and its
-/// GPU tests by function name, `common::test_main!(cpu: [a, b], gpu: [c]);`, run by [`run_tests`].
-#[allow(unused_macros)]
-macro_rules! test_main {
-    (cpu: [$($c:ident),* $(,)?], gpu: [$($g:ident),* $(,)?] $(,)?) => {
-        fn main() {
-            $crate::common::run_tests(
-                file!(),
-                &[$((stringify!($c), $c as fn())),*],
-                &[$((stringify!($g), $g as fn())),*],
-            )
-        }
+/// The tests of one module of a test binary (one property's file): its CPU tests, and its GPU tests, which need
+/// an adapter. [`tests!`] writes it as the module's `TESTS`.
+pub struct Tests {
+    pub file: &'static str,
+    pub cpu: &'static [TestFn],
+    pub gpu: &'static [TestFn],
+}
 
-        // compiled only under libtest's harness, which would ignore `main` and run nothing
-        #[test]
-        fn the_test_binary_has_harness_false() {
-            panic!("{} needs `harness = false` in its [[test]] entry in Cargo.toml", file!());
-        }
+/// The module's tests by function name, as its `TESTS`: `common::tests!(cpu: [a, b, cli::c], gpu: [d]);`, run
+/// by [`run_modules`].
+#[allow(unused_macros)]
+macro_rules! tests {
+    (cpu: [$($($c:ident)::+),* $(,)?], gpu: [$($($g:ident)::+),* $(,)?] $(,)?) => {
+        pub const TESTS: $crate::common::Tests = $crate::common::Tests {
+            file: file!(),
+            cpu: &[$((stringify!($($c)::+), $($c)::+ as fn())),*],
+            gpu: &[$((stringify!($($g)::+), $($g)::+ as fn())),*],
+        };
     };
 }
 #[allow(unused_imports)]
-pub(crate) use test_main;
+pub(crate) use tests;
 
-/// Runs the tests of a `harness = false` test binary on libtest-mimic, with libtest's command line and output.
-/// `cpu` tests run as `#[test]`s would. A `gpu` test runs where an adapter can be opened; without one it is
-/// reported as **ignored** (with the reason), or as **failed** when `FORCESWEEP_REQUIRE_GPU=1` (CI sets it),
-/// which libtest's own harness cannot do at run time. `file` (the test file, from `file!()`) must hold no
-/// `#[test]`: in such a binary it would never run.
-pub fn run_tests(file: &str, cpu: &[TestFn], gpu: &[TestFn]) -> ! {
+/// The `main` of a test binary: runs the tests of its modules on libtest-mimic, with libtest's command line and
+/// output, each named `module::test`. A CPU test runs as a `#[test]` would. A GPU test runs where an adapter can
+/// be opened; without one it is reported as **ignored** (with the reason), or as **failed** when
+/// `FORCESWEEP_REQUIRE_GPU=1` (CI sets it), which libtest's own harness cannot do at run time. A module's file
+/// must hold no `#[test]`: in such a binary it would never run.
+pub fn run_modules(modules: &[(&str, Tests)]) -> ! {
     use libtest_mimic::{Arguments, Completion, Failed, Trial};
     // before any test thread starts: the tests' GPU and child processes read it
     std::env::set_var("NODEVICE_SELECT", "1");
     let args = Arguments::from_args();
-    let src = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file))
-        .unwrap_or_else(|e| panic!("{file}: {e}"));
-    assert!(
-        !src.contains(&format!("#[{}]", "test")),
-        "{file} runs on libtest-mimic (harness = false): list its tests in common::test_main! instead of \
-         marking them #[test], which would never run"
-    );
-    let mut trials: Vec<Trial> = cpu
-        .iter()
-        .map(|&(name, f)| {
-            Trial::test(name, move || {
-                f();
+    let mut trials = Vec::new();
+    for (module, t) in modules {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(t.file);
+        let src = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", t.file));
+        assert!(
+            !src.contains(&format!("#[{}]", "test")),
+            "{} runs on libtest-mimic: list its tests in common::tests! instead of marking them #[test], \
+             which would never run",
+            t.file
+        );
+        let name = |f: &str| format!("{module}::{}", f.replace(' ', ""));
+        trials.extend(t.cpu.iter().map(|&(f, body)| {
+            Trial::test(name(f), move || {
+                body();
                 Ok(())
             })
-        })
-        .collect();
-    trials.extend(gpu.iter().map(|&(name, f)| {
-        Trial::ignorable_test(name, move || {
-            if !gpu_present() {
-                if require_gpu() {
-                    return Err(Failed::from(format!(
-                        "FORCESWEEP_REQUIRE_GPU=1 but {}",
-                        forcesweep::gpu::NO_ADAPTER_HINT
-                    )));
+        }));
+        trials.extend(t.gpu.iter().map(|&(f, body)| {
+            Trial::ignorable_test(name(f), move || {
+                if !gpu_present() {
+                    if require_gpu() {
+                        return Err(Failed::from(format!(
+                            "FORCESWEEP_REQUIRE_GPU=1 but {}",
+                            forcesweep::gpu::NO_ADAPTER_HINT
+                        )));
+                    }
+                    return Ok(Completion::ignored_with("no GPU adapter"));
                 }
-                return Ok(Completion::ignored_with("no GPU adapter"));
-            }
-            f();
-            Ok(Completion::Completed)
-        })
-        .with_kind("gpu")
-    }));
+                body();
+                Ok(Completion::Completed)
+            })
+            .with_kind("gpu")
+        }));
+    }
     libtest_mimic::run(&args, trials).exit()
 }
 
