@@ -58,7 +58,7 @@ impl MonteCarlo {
     fn study_config(&self) -> anyhow::Result<StudyConfig> {
         let mut cfg = match &self.config {
             Some(p) => {
-                let text = std::fs::read_to_string(p)
+                let text = crate::util::read_text_file(p, crate::util::MAX_INPUT_FILE_BYTES)
                     .with_context(|| format!("--config {}: cannot read", p.display()))?;
                 // paths inside the study file are its own: relative to its directory
                 StudyConfig::from_toml(&text, &p.display().to_string())?

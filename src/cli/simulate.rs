@@ -52,7 +52,7 @@ impl Simulate {
         let planar = |c: SimConfig| AnySimConfig::Planar(c);
         let mut runs = match (&self.config, self.scenario.as_deref()) {
             (Some(path), None) => {
-                let text = std::fs::read_to_string(path)
+                let text = crate::util::read_text_file(path, crate::util::MAX_INPUT_FILE_BYTES)
                     .with_context(|| format!("--config {}: cannot read", path.display()))?;
                 // paths inside the config are the config's: relative to its directory
                 let dir = path.parent().unwrap_or(std::path::Path::new(""));

@@ -156,9 +156,10 @@ impl Sweep {
             return Ok(false);
         };
         // a file that cannot be read or parsed is reported by the reader of its kind (the planar one)
-        let table: Option<toml::Table> = std::fs::read_to_string(path)
-            .ok()
-            .and_then(|t| toml::from_str(&t).ok());
+        let table: Option<toml::Table> =
+            crate::util::read_text_file(path, crate::util::MAX_INPUT_FILE_BYTES)
+                .ok()
+                .and_then(|t| toml::from_str(&t).ok());
         Ok(table
             .and_then(|t| t.get("arm").and_then(|a| a.as_str().map(is_spatial)))
             .unwrap_or(false))

@@ -316,6 +316,10 @@ impl Arm {
     }
 }
 
+/// How far from its link's frame a force point may lie (m): far beyond any arm's reach, and near enough that J_F,
+/// H⁻¹ J_Fᵀ and s stay finite in f64 and in the GPU's f32 (a point at 1e308 m overflows them to infinity).
+pub const MAX_POINT_DISTANCE: f64 = 1e3;
+
 /// Parses a force point `LINK:X,Y,Z` (the point in that link's own frame, metres) on a chain. The error is
 /// neutral: it names the key `key` and the value.
 pub fn parse_link_point(
@@ -340,6 +344,15 @@ pub fn parse_link_point(
         ))
     })?;
     let p = crate::util::numbers(key, xyz, Some(3)).map_err(|e| err(e.problem))?;
+    // the largest coordinate first: the length of a point at 1e308 overflows
+    let far = p.iter().any(|c| c.abs() > MAX_POINT_DISTANCE);
+    if far || DVec3::new(p[0], p[1], p[2]).length() > MAX_POINT_DISTANCE {
+        return Err(err(format!(
+            "a force point must lie within {MAX_POINT_DISTANCE} m of its link's frame; this one is farther from \
+             {}'s",
+            link.name
+        )));
+    }
     chain
         .link_point(link, DVec3::new(p[0], p[1], p[2]))
         .ok_or_else(|| {

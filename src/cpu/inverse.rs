@@ -13,17 +13,47 @@ use nalgebra::{DMatrix, Matrix2};
 
 use super::{AlgoError, SINGULAR_RATIO};
 
+/// The most iterations an f64 SVD or symmetric eigendecomposition may take (nalgebra's own loops run until they
+/// converge, which a matrix holding an infinity never does): far more than any finite matrix of the sizes here
+/// needs.
+pub const MAX_DECOMPOSITION_ITERATIONS: usize = 10_000;
+
+/// Whether every entry of a matrix is finite: the iterative decompositions are refused anything else.
+pub fn all_finite(a: &DMatrix<f64>) -> bool {
+    a.iter().all(|x| x.is_finite())
+}
+
 /// Singular values (σ_max, σ_min over min(rows, cols) values) of any matrix: the closed form for 2×2, nalgebra's
-/// SVD otherwise.
+/// SVD otherwise; NaN for a matrix with a non-finite entry (or one whose SVD did not converge within
+/// [`MAX_DECOMPOSITION_ITERATIONS`]), never a loop without end.
 pub fn singular_values(a: &DMatrix<f64>) -> (f64, f64) {
+    if !all_finite(a) {
+        return (f64::NAN, f64::NAN);
+    }
     if a.nrows() == 2 && a.ncols() == 2 {
         return singular_values2(&Matrix2::new(a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]));
     }
     if a.is_empty() {
         return (0.0, 0.0);
     }
-    let sv = a.clone().svd(false, false).singular_values;
-    (sv.max(), sv.min())
+    match a
+        .clone()
+        .try_svd(false, false, f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS)
+    {
+        Some(svd) => (svd.singular_values.max(), svd.singular_values.min()),
+        None => (f64::NAN, f64::NAN),
+    }
+}
+
+/// The eigenvalues of a symmetric matrix, or None for one with a non-finite entry or whose decomposition did not
+/// converge within [`MAX_DECOMPOSITION_ITERATIONS`].
+pub fn symmetric_eigenvalues(m: &DMatrix<f64>) -> Option<nalgebra::DVector<f64>> {
+    if !all_finite(m) {
+        return None;
+    }
+    m.clone()
+        .try_symmetric_eigen(f64::EPSILON, MAX_DECOMPOSITION_ITERATIONS)
+        .map(|e| e.eigenvalues)
 }
 
 /// σ_max of any matrix (its spectral norm).
@@ -112,7 +142,9 @@ pub fn inv_gram(m: &DMatrix<f64>) -> Result<DMatrix<f64>, AlgoError> {
         ratio,
         threshold: SINGULAR_RATIO * SINGULAR_RATIO,
     };
-    let ev = m.clone().symmetric_eigenvalues();
+    let Some(ev) = symmetric_eigenvalues(m) else {
+        return Err(sing(f64::NAN));
+    };
     let (lmax, lmin) = (ev.max(), ev.min());
     let ratio = if lmax > 0.0 {
         (lmin / lmax).max(0.0)

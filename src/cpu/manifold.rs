@@ -350,7 +350,16 @@ pub fn project(arm: &Arm, target: &Target, q0: &[f64]) -> Option<Vec<f64>> {
 /// σ_min of the columns `cols` of `j` (m × |cols|, |cols| ≥ m).
 fn sigma_min_of(j: &DMatrix<f64>, cols: &[usize]) -> f64 {
     let sub = j.select_columns(cols);
-    sub.singular_values().min()
+    if !super::inverse::all_finite(&sub) {
+        return f64::NAN;
+    }
+    sub.try_svd(
+        false,
+        false,
+        f64::EPSILON,
+        super::inverse::MAX_DECOMPOSITION_ITERATIONS,
+    )
+    .map_or(f64::NAN, |s| s.singular_values.min())
 }
 
 /// The m-subset of the joints whose columns of `j` (m×n) are best conditioned: the largest σ_min (ties: the

@@ -427,7 +427,20 @@ pub fn top_singular_any(d: &DMatrix<f64>) -> (f64, DVector<f64>, DVector<f64>) {
         let (s, u, v) = top_singular(&Matrix2::new(d[(0, 0)], d[(0, 1)], d[(1, 0)], d[(1, 1)]));
         return (s, u.to_dvector(), v.to_dvector());
     }
-    let eig = (d.transpose() * d).symmetric_eigen();
+    let dtd = d.transpose() * d;
+    let eig = crate::cpu::inverse::all_finite(&dtd)
+        .then(|| {
+            dtd.try_symmetric_eigen(
+                f64::EPSILON,
+                crate::cpu::inverse::MAX_DECOMPOSITION_ITERATIONS,
+            )
+        })
+        .flatten();
+    let Some(eig) = eig else {
+        // a non-finite D (or one whose decomposition did not converge): no triplet, never a loop without end
+        let nan = |k| DVector::from_element(k, f64::NAN);
+        return (f64::NAN, nan(d.nrows()), nan(d.ncols()));
+    };
     let v = eig.eigenvectors.column(eig.eigenvalues.imax()).into_owned();
     let dv = d * &v;
     let s = dv.norm();

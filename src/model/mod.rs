@@ -281,7 +281,7 @@ impl Model {
 
     /// Reads an arm from a TOML file (format in `docs/reference.md`).
     pub fn from_toml_file(path: &Path) -> anyhow::Result<Model> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::util::read_text_file(path, crate::util::MAX_INPUT_FILE_BYTES)
             .map_err(|e| anyhow::anyhow!("{}: cannot read the arm file: {e}", path.display()))?;
         Model::from_toml_str(&text, &path.display().to_string())
     }

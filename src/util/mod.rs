@@ -205,8 +205,8 @@ pub fn read_config_file<T: serde::de::DeserializeOwned>(
 ) -> anyhow::Result<(T, std::path::PathBuf)> {
     use anyhow::Context;
     let origin = path.display().to_string();
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("--config {origin}: cannot read"))?;
+    let text = read_text_file(path, MAX_INPUT_FILE_BYTES)
+        .with_context(|| format!("--config {origin}: cannot read"))?;
     let cfg = toml::from_str(&text).map_err(|e| anyhow::anyhow!(toml_error(&origin, &text, &e)))?;
     Ok((
         cfg,
@@ -214,6 +214,33 @@ pub fn read_config_file<T: serde::de::DeserializeOwned>(
             .unwrap_or(std::path::Path::new(""))
             .to_path_buf(),
     ))
+}
+
+/// The largest input file (an arm or a config) forcesweep reads: 16 MiB, a hundred times the largest robot
+/// description in common use. A longer file — or a device such as `/dev/zero` that never ends — is refused after
+/// that many bytes, never read until memory runs out.
+pub const MAX_INPUT_FILE_BYTES: u64 = 16 << 20;
+
+/// Reads a text file of at most `max` bytes: the error says it is longer, not UTF-8, or cannot be opened, and names
+/// no key (callers add the argument).
+pub fn read_text_file(path: &std::path::Path, max: u64) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?
+        .take(max + 1)
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max {
+        return Err(std::io::Error::other(format!(
+            "longer than the {} MiB an input file may be",
+            max >> 20
+        )));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("not UTF-8 text: {e}"),
+        )
+    })
 }
 
 /// A path given in a config file read from `dir`: a relative one is taken from `dir`.

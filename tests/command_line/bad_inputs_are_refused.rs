@@ -490,6 +490,8 @@ fn cases() -> Vec<Case> {
             "bogus = 1\n".to_string(),
         ),
     ]);
+    v.extend(crafted_arm_cases());
+    v.extend(far_point_cases());
     if common::gpu().is_some() {
         // on the GPU, the 16-link limit comes before any shader is compiled
         v.push(case(
@@ -501,6 +503,157 @@ fn cases() -> Vec<Case> {
         eprintln!("GPU PATH NOT RUN: the GPU link limit needs an adapter");
     }
     v
+}
+
+/// A URDF of `links` (`<link>` elements) and `joints` (`<joint>` elements), plus `extra` after them.
+fn urdf(links: &[&str], joints: &[(&str, &str, &str, &str)], extra: &str) -> String {
+    let mut s = String::from("<robot name=\"r\">\n");
+    for l in links {
+        s += &format!(
+            "<link name=\"{l}\"><inertial><mass value=\"1\"/><inertia ixx=\"0.01\" ixy=\"0\" ixz=\"0\" \
+             iyy=\"0.01\" iyz=\"0\" izz=\"0.01\"/></inertial></link>\n"
+        );
+    }
+    for (name, parent, child, inner) in joints {
+        s += &format!(
+            "<joint name=\"{name}\" type=\"revolute\"><parent link=\"{parent}\"/><child link=\"{child}\"/>\
+             <origin xyz=\"0 0 0.3\"/>{inner}</joint>\n"
+        );
+    }
+    s + extra + "</robot>\n"
+}
+
+const AXIS_AND_LIMIT: &str =
+    "<axis xyz=\"0 0 1\"/><limit lower=\"-2\" upper=\"2\" effort=\"10\" velocity=\"1\"/>";
+
+/// Crafted and damaged arm files: each refused in one line before anything reads past what it must.
+fn crafted_arm_cases() -> Vec<Case> {
+    let two = |j2: &str| {
+        urdf(
+            &["base", "l1", "l2"],
+            &[("j1", "base", "l1", AXIS_AND_LIMIT), ("j2", "l1", "l2", j2)],
+            "",
+        )
+    };
+    let deep = urdf(
+        &["base"],
+        &[],
+        &("<x>".repeat(20000) + &"</x>".repeat(20000)),
+    );
+    let long = urdf(
+        &["base"],
+        &[],
+        &format!("<!-- {} -->", " ".repeat(17 << 20)),
+    );
+    let many: Vec<String> = (0..1100).map(|k| format!("l{k}")).collect();
+    let many_refs: Vec<&str> = many.iter().map(String::as_str).collect();
+    let many = urdf(&many_refs, &[], "");
+    let file = |name: &'static str, says: &[&'static str], fname: &'static str, text: String| {
+        with_file(
+            case(name, &format!("info --arm {fname}"), says),
+            fname,
+            text,
+        )
+    };
+    vec![
+        file("urdf nested 20000 deep", &["--arm deep.urdf", "nest more than 256 deep"], "deep.urdf", deep),
+        file("urdf of 17 MiB", &["--arm long.urdf", "longer than the 16 MiB"], "long.urdf", long),
+        file("urdf of 1100 links", &["--arm many.urdf", "1100 links exceed the 1024"], "many.urdf", many),
+        file(
+            "urdf link named twice",
+            &["--arm twice.urdf", "two links are named \"l1\""],
+            "twice.urdf",
+            urdf(&["base", "l1", "l1"], &[("j1", "base", "l1", AXIS_AND_LIMIT)], ""),
+        ),
+        file(
+            "urdf joint named twice",
+            &["--arm jtwice.urdf", "two joints are named \"j1\""],
+            "jtwice.urdf",
+            urdf(
+                &["base", "l1", "l2"],
+                &[("j1", "base", "l1", AXIS_AND_LIMIT), ("j1", "l1", "l2", AXIS_AND_LIMIT)],
+                "",
+            ),
+        ),
+        file(
+            "urdf loop beside the chain",
+            &["--arm loop.urdf", "on a loop of joints"],
+            "loop.urdf",
+            urdf(
+                &["base", "l1", "a", "b"],
+                &[
+                    ("j1", "base", "l1", AXIS_AND_LIMIT),
+                    ("ja", "a", "b", AXIS_AND_LIMIT),
+                    ("jb", "b", "a", AXIS_AND_LIMIT),
+                ],
+                "",
+            ),
+        ),
+        file(
+            "urdf revolute joint without limit",
+            &["--arm nolimit.urdf", "joint j2", "without a range"],
+            "nolimit.urdf",
+            two("<axis xyz=\"0 0 1\"/>"),
+        ),
+        file(
+            "urdf axis too short to normalise",
+            &["--arm tiny.urdf", "joint j2", "<axis xyz=\"1e-320 0 0\">"],
+            "tiny.urdf",
+            two("<axis xyz=\"1e-320 0 0\"/><limit lower=\"-2\" upper=\"2\" effort=\"10\" velocity=\"1\"/>"),
+        ),
+        file(
+            "urdf unexpanded xacro",
+            &["--arm x.urdf", "unexpanded xacro"],
+            "x.urdf",
+            "<robot name=\"r\" xmlns:xacro=\"http://www.ros.org/wiki/xacro\"><xacro:include filename=\"a.xacro\"/>\
+             <link name=\"base\"/></robot>"
+                .into(),
+        ),
+        file(
+            "urdf not well-formed",
+            &["--arm bad.urdf", "not a readable URDF file"],
+            "bad.urdf",
+            "<robot name=\"r\"><link name=\"base\"></robot>".into(),
+        ),
+    ]
+}
+
+/// Force points so far from their link that J_F and s overflow: refused by every command that takes one, on
+/// either path (before this was checked, eval and the --cpu paths looped on infinities and the GPU paths wrote
+/// empty results).
+fn far_point_cases() -> Vec<Case> {
+    let q = "--q 0,-0.785398,0,-2.356194,0,1.570796,0.785398";
+    let far = "panda_link4:1e308,0,0";
+    let says: &[&'static str] = &["--at panda_link4:1e308,0,0", "within 1000 m"];
+    vec![
+        case(
+            "eval far point",
+            &format!("eval --arm panda {q} --at {far}"),
+            says,
+        ),
+        case(
+            "sweep far point",
+            &format!("sweep --cpu --arm panda --target 0.4,0.1,0.5 --at {far} --out OUT"),
+            says,
+        ),
+        case(
+            "sweep far point on the GPU",
+            &format!("sweep --arm panda --target 0.4,0.1,0.5 --at {far} --out OUT"),
+            says,
+        ),
+        case(
+            "capability far point",
+            &format!(
+                "capability --cpu --arm panda --at {far} --voxel 0.2 --samples 1000 --out OUT"
+            ),
+            says,
+        ),
+        case(
+            "capability far point on the GPU",
+            &format!("capability --arm panda --at {far} --voxel 0.2 --samples 1000 --out OUT"),
+            says,
+        ),
+    ]
 }
 
 /// Runs the binary in `dir` with `args` (`DIR` and `OUT` replaced by the case's directory and output).

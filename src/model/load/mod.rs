@@ -15,6 +15,49 @@ use super::chain::{Joint, JointKind};
 use super::{Chain, Model};
 use crate::util::InputError;
 
+/// The deepest element nesting an XML arm file may have: a URDF nests four deep, an MJCF body tree one level per
+/// body. Checked before a parser that recurses sees the file, so a crafted file cannot overflow the stack.
+pub const MAX_XML_DEPTH: usize = 256;
+
+/// Refuses XML text that is not well-formed or is nested deeper than [`MAX_XML_DEPTH`] (a streaming read: it keeps
+/// no tree and never recurses).
+pub fn check_xml(text: &str, source: &str, format: &str) -> Result<(), InputError> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut depth = 0usize;
+    loop {
+        match reader.read_event() {
+            Ok(Event::Start(_)) => {
+                depth += 1;
+                if depth > MAX_XML_DEPTH {
+                    return Err(InputError::new(
+                        "arm",
+                        source,
+                        format!(
+                            "not a readable {format} file: its elements nest more than {MAX_XML_DEPTH} deep \
+                             (at byte {})",
+                            reader.buffer_position()
+                        ),
+                    ));
+                }
+            }
+            Ok(Event::End(_)) => depth = depth.saturating_sub(1),
+            Ok(Event::Eof) => return Ok(()),
+            Err(e) => {
+                return Err(InputError::new(
+                    "arm",
+                    source,
+                    format!(
+                        "not a readable {format} file: {e} (at byte {})",
+                        reader.error_position()
+                    ),
+                ))
+            }
+            Ok(_) => {}
+        }
+    }
+}
+
 /// The two families of arm the drivers tell apart.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Family {

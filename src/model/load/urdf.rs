@@ -14,12 +14,13 @@
 //! Errors are neutral [`InputError`]s under the key `arm` (the file and what is wrong with which element and
 //! value) or `tip`. The Panda preset (`robots/panda.urdf`, example-robot-data's, Apache 2.0) is compiled in.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use glam::{DAffine3, DMat3, DVec3};
 
 use super::{Loader, Read, SpatialArm};
 use crate::model::chain::{Chain, Joint, JointKind, Limits, LinkFrame, RigidInertia};
+use crate::util::budget::MAX_ARM_LINKS;
 use crate::util::InputError;
 
 /// The Franka Emika Panda of example-robot-data 6.0.0 (`robots/panda.urdf`, licence in `robots/panda.LICENSE`).
@@ -54,13 +55,22 @@ fn from_spec(spec: &str, tip: Option<&str>) -> Result<SpatialArm, InputError> {
     if let Some((_, text, default_tip)) = PRESETS.iter().find(|p| p.0 == spec) {
         return from_str(text, spec, Some(tip.unwrap_or(default_tip)));
     }
-    let text = std::fs::read_to_string(spec)
+    let text = crate::util::read_text_file(spec.as_ref(), crate::util::MAX_INPUT_FILE_BYTES)
         .map_err(|e| InputError::new("arm", spec, format!("cannot read the URDF file: {e}")))?;
     from_str(&text, spec, tip)
 }
 
 /// Parses URDF text; `source` names it in errors.
 pub fn from_str(text: &str, source: &str, tip: Option<&str>) -> Result<SpatialArm, InputError> {
+    super::check_xml(text, source, "URDF")?;
+    // a URDF may declare the xacro namespace (the Panda's does); an xacro element or property means unexpanded
+    if text.contains("<xacro:") || text.contains("${") {
+        return Err(InputError::new(
+            "arm",
+            source,
+            "this is an unexpanded xacro file: expand it first (`xacro FILE.urdf.xacro > FILE.urdf`)",
+        ));
+    }
     let robot = urdf_rs::read_from_string(text)
         .map_err(|e| InputError::new("arm", source, format!("not a readable URDF file: {e}")))?;
     let tree = Tree::new(&robot, source)?;
@@ -91,6 +101,10 @@ struct Tree<'a> {
     source: &'a str,
     /// The joint whose child each link is.
     parent: HashMap<&'a str, &'a urdf_rs::Joint>,
+    /// Every link by name.
+    links: HashMap<&'a str, &'a urdf_rs::Link>,
+    /// The links that are the parent of some joint.
+    parents: HashSet<&'a str>,
     root: String,
 }
 
@@ -104,14 +118,34 @@ impl<'a> Tree<'a> {
         if robot.links.is_empty() {
             return Err(err("the URDF has no <link>".into()));
         }
+        if robot.links.len() > MAX_ARM_LINKS {
+            return Err(err(format!(
+                "{} links exceed the {MAX_ARM_LINKS} an arm may have",
+                robot.links.len()
+            )));
+        }
+        let mut links = HashMap::new();
         for l in &robot.links {
             check_inertial(l).map_err(|p| err(format!("link {}: {p}", l.name)))?;
+            if links.insert(l.name.as_str(), l).is_some() {
+                return Err(err(format!(
+                    "two links are named {:?}: link names must be unique",
+                    l.name
+                )));
+            }
         }
+        let mut joint_names = HashSet::new();
         let mut parent = HashMap::new();
         for j in &robot.joints {
             check_joint(j).map_err(|p| err(format!("joint {}: {p}", j.name)))?;
+            if !joint_names.insert(j.name.as_str()) {
+                return Err(err(format!(
+                    "two joints are named {:?}: joint names must be unique",
+                    j.name
+                )));
+            }
             for end in [&j.parent.link, &j.child.link] {
-                if !robot.links.iter().any(|l| &l.name == end) {
+                if !links.contains_key(end.as_str()) {
                     return Err(err(format!("joint {}: no <link name=\"{end}\">", j.name)));
                 }
             }
@@ -131,10 +165,18 @@ impl<'a> Tree<'a> {
         if roots.is_empty() {
             return Err(err("the joints form a loop: no root link".into()));
         }
+        if let Some(link) = in_a_loop(&robot.links, &parent) {
+            return Err(err(format!(
+                "link {link} is on a loop of joints (each link must hang from the root by one path)"
+            )));
+        }
+        let parents = robot.joints.iter().map(|j| j.parent.link.as_str()).collect();
         Ok(Tree {
             robot,
             source,
             parent,
+            links,
+            parents,
             root: roots[0].to_string(),
         })
     }
@@ -164,7 +206,7 @@ impl<'a> Tree<'a> {
             .links
             .iter()
             .map(|l| l.name.as_str())
-            .filter(|n| !self.robot.joints.iter().any(|j| j.parent.link == *n))
+            .filter(|n| !self.parents.contains(n))
             .collect();
         match leaves.as_slice() {
             [one] => Ok(one.to_string()),
@@ -183,7 +225,7 @@ impl<'a> Tree<'a> {
     /// The chain from the root to `tip`.
     fn chain(&self, tip: &str) -> Result<Chain, InputError> {
         let tip_err = |p: String| InputError::new("tip", tip, p);
-        if !self.robot.links.iter().any(|l| l.name == tip) {
+        if !self.links.contains_key(tip) {
             let names: Vec<&str> = self.robot.links.iter().map(|l| l.name.as_str()).collect();
             return Err(tip_err(format!(
                 "no such link in {} (links: {})",
@@ -223,6 +265,14 @@ impl<'a> Tree<'a> {
             )));
         }
         match j.joint_type {
+            T::Revolute | T::Prismatic if j.limit.lower == 0.0 && j.limit.upper == 0.0 => {
+                Err(self.err(format!(
+                    "joint {} on the chain to {tip} is {} without a range (no <limit lower upper>, or \
+                     both 0): it cannot move; give its limits, or make it continuous or fixed",
+                    j.name,
+                    if j.joint_type == T::Revolute { "revolute" } else { "prismatic" }
+                )))
+            }
             T::Revolute | T::Continuous | T::Prismatic | T::Fixed => Ok(()),
             ref t => Err(self.err(format!(
                 "joint {} on the chain to {tip} has type=\"{}\": only revolute, continuous, prismatic and fixed \
@@ -262,7 +312,7 @@ impl<'a> Tree<'a> {
         }
         let mut bodies = vec![RigidInertia::ZERO; joints.len()];
         let mut links = Vec::new();
-        let on_chain: Vec<&str> = path.iter().map(|j| j.child.link.as_str()).collect();
+        let on_chain: HashSet<&str> = path.iter().map(|j| j.child.link.as_str()).collect();
         for l in &self.robot.links {
             let (b, placement) = place[l.name.as_str()];
             if let Some(b) = b {
@@ -288,25 +338,66 @@ impl<'a> Tree<'a> {
         })
     }
 
-    /// Places a link off the chain: on the body of the chain link it hangs from, its joints held at 0.
+    /// Places a link off the chain: on the body of the chain link it hangs from, its joints held at 0. A link on
+    /// a second root (not connected to the chain) stays fixed to the world where it is. Iterative: a long branch
+    /// off the chain never deepens the stack (the tree has no loops: [`in_a_loop`]).
     fn place_off_chain(
         &self,
         link: &'a str,
         place: &mut HashMap<&'a str, (Option<usize>, DAffine3)>,
     ) {
-        if place.contains_key(link) {
-            return;
+        // the links from `link` up to the first one already placed (or a root)
+        let mut unplaced = Vec::new();
+        let mut at = link;
+        while !place.contains_key(at) {
+            unplaced.push(at);
+            match self.parent.get(at) {
+                Some(j) => at = j.parent.link.as_str(),
+                None => break,
+            }
         }
-        // a placeholder first, so that a loop of joints off the chain ends here; a second root (not connected to
-        // the chain) stays fixed to the world where it is
-        place.insert(link, (None, DAffine3::IDENTITY));
-        let Some(j) = self.parent.get(link) else {
-            return;
-        };
-        self.place_off_chain(j.parent.link.as_str(), place);
-        let (b, above) = place[j.parent.link.as_str()];
-        place.insert(link, (b, above * pose(&j.origin)));
+        for l in unplaced.into_iter().rev() {
+            let placed = match self.parent.get(l) {
+                Some(j) => {
+                    let (b, above) = place[j.parent.link.as_str()];
+                    (b, above * pose(&j.origin))
+                }
+                None => (None, DAffine3::IDENTITY),
+            };
+            place.insert(l, placed);
+        }
     }
+}
+
+/// A link on a loop of joints, if any: each link has at most one parent joint, so a walk up from a link either
+/// reaches a root or comes back round. Linear in the links (each is walked once).
+fn in_a_loop<'a>(
+    links: &'a [urdf_rs::Link],
+    parent: &HashMap<&'a str, &'a urdf_rs::Joint>,
+) -> Option<&'a str> {
+    // 1: on the walk now under way, 2: known to reach a root
+    let mut state: HashMap<&str, u8> = HashMap::new();
+    for l in links {
+        let mut walk = Vec::new();
+        let mut at = l.name.as_str();
+        loop {
+            match state.get(at) {
+                Some(2) => break,
+                Some(_) => return Some(at),
+                None => {}
+            }
+            state.insert(at, 1);
+            walk.push(at);
+            match parent.get(at) {
+                Some(j) => at = j.parent.link.as_str(),
+                None => break,
+            }
+        }
+        for w in walk {
+            state.insert(w, 2);
+        }
+    }
+    None
 }
 
 fn joint(j: &urdf_rs::Joint, origin: DAffine3) -> Joint {
@@ -329,7 +420,10 @@ fn joint(j: &urdf_rs::Joint, origin: DAffine3) -> Joint {
         },
         continuous: j.joint_type == T::Continuous,
         origin,
-        axis: DVec3::from_array(j.axis.xyz.0).normalize(),
+        // check_joint refused an axis that does not normalise
+        axis: DVec3::from_array(j.axis.xyz.0)
+            .try_normalize()
+            .unwrap_or(DVec3::Z),
         damping: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
         limits,
     }
@@ -399,8 +493,12 @@ fn check_joint(j: &urdf_rs::Joint) -> Result<(), String> {
     finite3("<origin> rpy", j.origin.rpy.0)?;
     let a = j.axis.xyz.0;
     finite3("<axis> xyz", a)?;
-    if a.iter().all(|v| *v == 0.0) && j.joint_type != urdf_rs::JointType::Fixed {
-        return Err("<axis xyz=\"0 0 0\">: the axis must not be zero".into());
+    if j.joint_type != urdf_rs::JointType::Fixed && DVec3::from_array(a).try_normalize().is_none() {
+        return Err(format!(
+            "<axis xyz=\"{:?} {:?} {:?}\">: the axis must be a direction (non-zero, and long enough to \
+             normalise)",
+            a[0], a[1], a[2]
+        ));
     }
     let l = &j.limit;
     for (name, v) in [("velocity", l.velocity), ("effort", l.effort)] {
