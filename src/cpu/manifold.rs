@@ -277,6 +277,36 @@ pub fn measures(
         .collect()
 }
 
+/// The matrix of measure `m` (in the order of [`crate::spec::MEASURES`]) of the point `at` at `q`: its σ_max
+/// (ψ⁺, ψ̄, s; 3×3) or its norm (ψ_F⁺, ψ̄_F; 3×1) is what [`measures`] reports. None where [`measures`] fails
+/// (J# or H⁻¹ undefined), so that a polish stays where the measures are defined.
+pub fn measure_matrix(
+    arm: &Arm,
+    q: &[f64],
+    at: ChainPoint,
+    dir: DVec3,
+    m: usize,
+) -> Option<DMatrix<f64>> {
+    let j = arm.jacobian(q);
+    let h = arm.inertia(q);
+    let jp = generalized(&Inverse::Pinv, &j, &h).ok()?;
+    let jb = generalized(&Inverse::Dyn, &j, &h).ok()?;
+    let jf = arm.point_jacobian(q, at);
+    let dir = nalgebra::DVector::from_column_slice(&dir.to_array());
+    Some(match m {
+        0 => translational(&static_map(&jp, &jf)),
+        1 => translational(&static_map(&jb, &jf)),
+        2 => column(translational(&static_map(&jp, &jf)) * &dir),
+        3 => column(translational(&static_map(&jb, &jf)) * &dir),
+        _ => translational(&dynamic_map(&j, &h, &jf).ok()?),
+    })
+}
+
+/// A vector as a one-column matrix.
+fn column(v: nalgebra::DVector<f64>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(v.len(), 1, v.as_slice())
+}
+
 /// Whether `q` (where Newton's method ended, with residual `r`) lies in 𝒜, and its measures there.
 pub fn classify(p: &Problem, q: &[f64], r: Residual) -> Outcome {
     let pose = p.arm.task == Task::Pose;

@@ -26,6 +26,7 @@ pub mod inverse;
 pub mod kinematics;
 pub mod manifold;
 pub mod measures;
+pub mod polish;
 pub mod rigid;
 
 pub use kinematics::BodyPoint;

@@ -170,8 +170,8 @@ fn draw_manifold(
         }
         if let Some(ms) = point.measures.get("s") {
             let caption = format!(
-                "s = {} (refined in f64) at q = [{}]",
-                crate::render::heatmap::fmt_num(ms.min_refined),
+                "least s = {} (polished in f64) at q = [{}]",
+                significant(ms.min),
                 ms.q_at_min
                     .iter()
                     .map(|v| format!("{v:.3}"))
@@ -247,8 +247,17 @@ fn projection(
         ylabel: format!("{} (rad)", job.coverage.free[1]),
         marker: (ms.q_at_min[ja], ms.q_at_min[jb]),
         colorbar_label: label(name).to_string(),
-        note: note(job),
+        note: format!("{}; ×: polished least {}", note(job), significant(ms.min)),
     }
+}
+
+/// A value to four significant digits (0.004874, 12.35).
+fn significant(v: f64) -> String {
+    if !v.is_finite() || v == 0.0 {
+        return format!("{v}");
+    }
+    let digits = (3 - v.abs().log10().floor() as i32).max(0) as usize;
+    format!("{v:.digits$}")
 }
 
 /// The profile along the one free joint: the least value over the seeds per grid value and every sample in 𝒜.
@@ -278,8 +287,9 @@ fn profile(
     Profile {
         title,
         subtitle: format!(
-            "least over the {} seeds; grey: no sample in the redundant space",
-            spec.seeds.len()
+            "least over the {} seeds; grey: no sample in the redundant space; marker: the polished least value, {}",
+            spec.seeds.len(),
+            significant(ms.min)
         ),
         x,
         least,

@@ -13,6 +13,7 @@ mod gradient_metric_descends;
 mod integer_division_is_exact;
 mod manifold_sweeps;
 mod planar_as_chain;
+mod polished_minima_beat_independent_searches;
 mod reference_math;
 mod sim;
 mod sim_spatial;
@@ -43,5 +44,9 @@ fn main() {
             spatial_disturbances_follow_their_distributions::TESTS,
         ),
         ("manifold_sweeps", manifold_sweeps::TESTS),
+        (
+            "polished_minima_beat_independent_searches",
+            polished_minima_beat_independent_searches::TESTS,
+        ),
     ])
 }

@@ -70,7 +70,7 @@ fn summarise(cfg: &ManifoldConfig, chunk: usize) -> ManifoldSummary {
 }
 
 fn min_of(s: &ManifoldSummary, point: usize, measure: &str) -> f64 {
-    s.results[point].measures[measure].min_refined
+    s.results[point].measures[measure].min
 }
 
 /// Issue 12's done-when on a small case: the minimum of s that the default coverage finds (a grid over the free
@@ -157,9 +157,10 @@ fn every_sample_in_the_redundant_space_holds_the_target_and_the_limits() {
     }
 }
 
-/// The minimum's configuration in `summary.json` is refined: it holds the task to 10⁻¹⁰ with the free joints
-/// of its cell, its measures are `eval`'s at that q (`evaluate_arm`, the translational block for the pose
-/// task), and the engine's minimum agrees with them to f32 accuracy.
+/// The grid minimum's configuration in `summary.json` is solved in f64: it holds the task to 10⁻¹⁰ with the
+/// free joints of its cell, its measures are `eval`'s at that q (`evaluate_arm`, the translational block for the
+/// pose task), and the engine's minimum agrees with them to f32 accuracy; the polished minimum holds the task and
+/// the limits, is no higher, and is `eval`'s number at its own configuration.
 fn the_refined_minimum_holds_the_task_to_1e_10_and_its_measures_are_evals() {
     let pose = ManifoldConfig {
         target: None,
@@ -174,10 +175,10 @@ fn the_refined_minimum_holds_the_task_to_1e_10_and_its_measures_are_evals() {
         for (p, point) in s.results.iter().enumerate() {
             for (m, name) in MEASURES.iter().enumerate() {
                 let st = &point.measures[*name];
-                let q = &st.q_at_min;
+                let q = &st.q_at_grid_min;
                 let r = residual(&spec.arm, &spec.twin_target(), q);
                 assert!(
-                    r.norm <= REFINE_TOL && st.refined_residual <= REFINE_TOL,
+                    r.norm <= REFINE_TOL && st.grid_min_residual <= REFINE_TOL,
                     "{name}: {r:?}"
                 );
                 for (&j, v) in spec
@@ -188,17 +189,42 @@ fn the_refined_minimum_holds_the_task_to_1e_10_and_its_measures_are_evals() {
                     assert_eq!(q[j], v, "{name}: free joint {j} moved");
                 }
                 let dir = nalgebra::DVector::from_column_slice(&spec.force_dir);
-                let ev = evaluate_arm(&spec.arm, q, spec.points[p], Some(dir), None).unwrap();
+                let ev =
+                    evaluate_arm(&spec.arm, q, spec.points[p], Some(dir.clone()), None).unwrap();
                 let f = ev.psi_f.unwrap();
                 let want = [ev.psi.pinv, ev.psi.dyn_, f.pinv, f.dyn_, ev.s][m];
                 assert!(
-                    (st.min_refined - want).abs() <= 1e-12 * want.abs().max(1e-12),
+                    (st.grid_min_f64 - want).abs() <= 1e-12 * want.abs().max(1e-12),
                     "{name}: {} vs eval {want}",
-                    st.min_refined
+                    st.grid_min_f64
                 );
                 assert!(
-                    (st.min - want).abs() <= 1e-4 * want.abs() + 1e-6,
+                    (st.grid_min - want).abs() <= 1e-4 * want.abs() + 1e-6,
                     "{name}: engine {} vs {want}",
+                    st.grid_min
+                );
+                // the polished minimum: on the task to 10⁻¹⁰, within the limits, no worse than the grid's, and
+                // eval's number at its configuration
+                let qp = &st.q_at_min;
+                let rp = residual(&spec.arm, &spec.twin_target(), qp);
+                assert!(rp.norm <= REFINE_TOL, "{name}: polished {rp:?}");
+                assert!(
+                    forcesweep::cpu::manifold::within_limits(&spec.limits, qp),
+                    "{name}: {qp:?}"
+                );
+                assert!(
+                    st.min <= st.grid_min_f64,
+                    "{name}: {} > grid {}",
+                    st.min,
+                    st.grid_min_f64
+                );
+                let ev =
+                    evaluate_arm(&spec.arm, qp, spec.points[p], Some(dir.clone()), None).unwrap();
+                let f = ev.psi_f.unwrap();
+                let want = [ev.psi.pinv, ev.psi.dyn_, f.pinv, f.dyn_, ev.s][m];
+                assert!(
+                    (st.min - want).abs() <= 1e-12 * want.abs().max(1e-12),
+                    "{name}: polished {} vs eval {want}",
                     st.min
                 );
             }

@@ -205,7 +205,8 @@ fn pose_samples_hold_the_target() {
 /// a least s that (a) agrees with the f64 value at its own argmin, refined onto 𝒜 to 10⁻¹⁰, to f32 accuracy;
 /// (b) is no higher than the f64 twin's on the same coverage (to f32 accuracy); and (c) is no higher than the
 /// least s of a dense f64 search of the same manifold (3000 random configurations within the limits projected
-/// onto it: tests/manifold_sweeps.rs's search).
+/// onto it: tests/manifold_sweeps.rs's search). The polished minimum is the same from either engine's grid, and
+/// the manifold's least (issue 27).
 fn gpu_minimum_agrees_with_f64_and_beats_a_dense_search() {
     use forcesweep::sweep::manifold::config::ManifoldConfig;
     use forcesweep::sweep::manifold::summary::ManifoldSummary;
@@ -227,33 +228,34 @@ fn gpu_minimum_agrees_with_f64_and_beats_a_dense_search() {
     let (dense, _) = common::chains::dense_search(&job.spec, 3000, 12);
     eprintln!(
         "GPU min s {} (refined {}), twin {} (refined {}), dense f64 search {dense}",
-        g.min, g.min_refined, c.min, c.min_refined
+        g.grid_min, g.grid_min_f64, c.grid_min, c.grid_min_f64
     );
     assert!(
-        (g.min - g.min_refined).abs() <= 1e-5 * g.min_refined,
+        (g.grid_min - g.grid_min_f64).abs() <= 1e-5 * g.grid_min_f64,
         "GPU min vs its refined value"
     );
     assert!(
-        g.min_refined <= c.min_refined * (1.0 + 1e-5),
+        g.grid_min_f64 <= c.grid_min_f64 * (1.0 + 1e-5),
         "GPU {} above the twin's {}",
-        g.min_refined,
-        c.min_refined
+        g.grid_min_f64,
+        c.grid_min_f64
     );
     assert!(
-        g.min_refined <= dense,
+        g.grid_min_f64 <= dense,
         "GPU {} above the dense search's {dense}",
-        g.min_refined
+        g.grid_min_f64
     );
+    // the polished minimum: the same from either engine's grid, and the manifold's least s (0.004874, found by
+    // many-start SLSQP with Pinocchio), 1.82× below the grid's
+    eprintln!("polished: GPU {} twin {}", g.min, c.min);
+    assert!(
+        (g.min - c.min).abs() <= 1e-6 * c.min,
+        "polished GPU {} vs twin {}",
+        g.min,
+        c.min
+    );
+    assert!(g.min <= 0.004874 * 1.001, "polished {}", g.min);
 }
-
-common::test_main!(
-    cpu: [],
-    gpu: [
-        position_samples_hold_the_target,
-        pose_samples_hold_the_target,
-        gpu_minimum_agrees_with_f64_and_beats_a_dense_search
-    ]
-);
 
 crate::common::tests!(
     cpu: [

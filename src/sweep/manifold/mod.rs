@@ -36,6 +36,7 @@ use super::exact::ExactSum;
 pub mod config;
 pub mod coverage;
 pub mod fields;
+pub mod polish;
 pub mod reference;
 pub mod summary;
 

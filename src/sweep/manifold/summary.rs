@@ -1,7 +1,9 @@
 //! `summary.json` of a spatial sweep, typed once ([`ManifoldSummary`]): the input, the coverage, the counts per
-//! status and, per force point and measure, the statistics with the minimum's configuration refined in f64
-//! ([`crate::cpu::manifold::refine`]: the free joints fixed, the solved ones to ‖e‖ ≤ 10⁻¹⁰) beside the engine's.
-//! A pure function of the sweep; `run.json` ([`ManifoldRun`]) says where and how it ran.
+//! status and, per force point and measure, the statistics: the grid's minimum (the engine's value, and its
+//! configuration refined in f64 by [`crate::cpu::manifold::refine`]: the free joints fixed, the solved ones to
+//! ‖e‖ ≤ 10⁻¹⁰) and the polished minimum ([`super::polish`]: the least value of the measure on the manifold within
+//! the limits from the grid's best basins, with its configuration and certificate). A pure function of the sweep;
+//! `run.json` ([`ManifoldRun`]) says where and how it ran.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -73,23 +75,51 @@ pub struct PointSummary {
     pub measures: BTreeMap<String, MeasureSummary>,
 }
 
+/// The polished minimum's record: where it came from and what it satisfies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolishRecord {
+    /// How many starts were polished (the grid's minimum and the lowest other basins).
+    pub starts: usize,
+    /// The measure at the start the minimum was polished from, and the iterations it took.
+    pub start_value: f64,
+    pub iterations: usize,
+    /// The KKT residual (the measure's unit per rad; 0 at a stationary point, `docs/math.md#polished-minima`).
+    pub stationarity: f64,
+    /// How many singular values lie within 10⁻⁵·min of the largest (2: the minimum is at a kink).
+    pub cluster: usize,
+    /// (σ₁ − σ₂)/σ₁ at the minimum.
+    pub gap: f64,
+    /// ‖e‖ of the task at the minimum.
+    pub task_error: f64,
+    /// The joints at a limit, as `NAME lower` or `NAME upper`.
+    pub active_limits: Vec<String>,
+}
+
 /// One statistic over the samples in 𝒜.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MeasureSummary {
-    /// The engine's least value (f32).
+    /// The least value on the manifold within the limits (polished in f64 from the grid's best basins; the f64
+    /// value at `q_at_min`).
     pub min: f64,
-    /// The flat sample index of the minimum (ties: the smallest), and its cell (grid multi-index) and seed.
+    /// All n joints at `min`.
+    pub q_at_min: Vec<f64>,
+    /// How `min` was found and what it satisfies; null where no start could be polished (the measure undefined
+    /// at every start: `min` is then the grid's minimum in f64).
+    pub polish: Option<PolishRecord>,
+    /// The grid's least value (the engine's, f32).
+    pub grid_min: f64,
+    /// The flat sample index of the grid's minimum (ties: the smallest), and its cell (grid multi-index) and seed.
     pub argmin: u64,
     pub argmin_cell: Vec<usize>,
     pub argmin_seed: usize,
-    /// All n joints at the minimum, refined in f64 (the free joints as the grid has them).
-    pub q_at_min: Vec<f64>,
-    /// The engine's q at the minimum (f32), before the refinement.
-    pub q_at_min_engine: Vec<f64>,
-    /// ‖e‖ at the refined q (≤ 10⁻¹⁰ where the refinement converged).
-    pub refined_residual: f64,
-    /// The measure at the refined q, in f64.
-    pub min_refined: f64,
+    /// All n joints at the grid's minimum, solved to the task in f64 (the free joints as the grid has them).
+    pub q_at_grid_min: Vec<f64>,
+    /// The engine's q at the grid's minimum (f32), before it was solved in f64.
+    pub q_at_grid_min_engine: Vec<f64>,
+    /// ‖e‖ at `q_at_grid_min` (≤ 10⁻¹⁰ where Newton's method converged).
+    pub grid_min_residual: f64,
+    /// The measure at `q_at_grid_min`, in f64.
+    pub grid_min_f64: f64,
     pub max: f64,
     pub mean: f64,
     pub valid: u64,
@@ -116,20 +146,24 @@ fn measure(
         start[j] = v;
     }
     let r = refine(&spec.problem(), &start);
-    let min_refined = match &r.values {
+    let grid_min_f64 = match &r.values {
         Ok(v) => v[p][m],
         Err(_) => f64::INFINITY,
     };
     let (cell, seed) = spec.cell_seed(i);
+    let (min, q_at_min, polish) = polished(spec, st, &r.q, p, m, grid_min_f64);
     Some(MeasureSummary {
-        min: st.min as f64,
+        min,
+        q_at_min,
+        polish,
+        grid_min: st.min as f64,
         argmin: i,
         argmin_cell: spec.unravel(cell),
         argmin_seed: seed,
-        q_at_min: r.q.clone(),
-        q_at_min_engine: engine_q,
-        refined_residual: r.residual.norm,
-        min_refined,
+        q_at_grid_min: r.q.clone(),
+        q_at_grid_min_engine: engine_q,
+        grid_min_residual: r.residual.norm,
+        grid_min_f64,
         max: st.max as f64,
         mean: st.mean().unwrap_or(0.0),
         valid: st.valid,
@@ -138,6 +172,46 @@ fn measure(
         singular: counts.singular + (counts.valid - st.valid),
         cells_within_1_2_min: st.cells_within_1_2_min,
     })
+}
+
+/// The polished minimum (value, configuration, record); where no start polishes (the measure undefined at every
+/// one), the grid's minimum in f64 and no record.
+fn polished(
+    spec: &ManifoldSpec,
+    st: &Stat,
+    refined: &[f64],
+    p: usize,
+    m: usize,
+    grid_min_f64: f64,
+) -> (f64, Vec<f64>, Option<PolishRecord>) {
+    let joint = |j: usize| spec.arm.chain.joints[j].name.clone();
+    match super::polish::polished_min(spec, st, refined, p, m) {
+        Some((best, starts)) => {
+            let c = best.certificate;
+            let record = PolishRecord {
+                starts,
+                start_value: best.start_value,
+                iterations: best.iterations,
+                stationarity: c.stationarity,
+                cluster: c.cluster,
+                gap: c.gap,
+                task_error: c.task_error,
+                active_limits: c
+                    .active_limits
+                    .iter()
+                    .map(|a| {
+                        format!(
+                            "{} {}",
+                            joint(a.joint),
+                            if a.upper { "upper" } else { "lower" }
+                        )
+                    })
+                    .collect(),
+            };
+            (best.value, best.q, Some(record))
+        }
+        None => (grid_min_f64, refined.to_vec(), None),
+    }
 }
 
 impl ManifoldSummary {
