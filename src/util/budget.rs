@@ -1,5 +1,6 @@
 //! What a run will need, checked before it starts: the memory it will hold against the memory available
-//! (`MemAvailable` of /proc/meminfo), the bytes it will write against the free space of its output's filesystem
+//! (the least of `MemAvailable` of /proc/meminfo, the process's `ulimit -v` and `ulimit -d`, and its cgroup's
+//! memory limit: [`memory_available`]), the bytes it will write against the free space of its output's filesystem
 //! (statvfs), the files it will hold open against the process's limit, and the steps of a closed loop against a
 //! fixed ceiling. Each driver computes its run's [`Needs`] in one function, so that the numbers in a refusal and
 //! the numbers checked are the same; [`Needs::check`] refuses with one line naming the input that set the size,
@@ -50,10 +51,10 @@ impl Needs {
         out: Option<&Path>,
     ) -> Result<(), InputError> {
         let err = |p: String| InputError::new(key, value.to_string(), p);
-        if let Some(avail) = memory_available() {
+        if let Some((avail, bound)) = memory_available() {
             if self.memory > avail {
                 return Err(err(format!(
-                    "{what} would hold {} in memory, {} is available",
+                    "{what} would hold {} in memory, {} is available ({bound})",
                     bytes(self.memory),
                     bytes(avail)
                 )));
@@ -91,15 +92,109 @@ pub fn product(factors: &[u64]) -> u64 {
     factors.iter().fold(1u64, |acc, &f| acc.saturating_mul(f))
 }
 
-/// The memory available to a new allocation without swapping (`MemAvailable`), or `None` where it is unknown
-/// (not Linux): then nothing is refused for memory.
-pub fn memory_available() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+/// The memory a new allocation may still take, and what bounds it: the least of the memory available without
+/// swapping (`MemAvailable`), the process's address-space and data limits (`RLIMIT_AS`, `RLIMIT_DATA`: `ulimit
+/// -v`, `ulimit -d`) less what it already maps, and its cgroup's limit (v2 `memory.max`, v1
+/// `memory.limit_in_bytes`) less the cgroup's usage. `None` where none is known (not Linux): then nothing is
+/// refused for memory.
+pub fn memory_available() -> Option<(u64, &'static str)> {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let candidates = [
+        (
+            std::fs::read_to_string("/proc/meminfo")
+                .ok()
+                .and_then(|t| kib_field(&t, "MemAvailable:")),
+            "MemAvailable of /proc/meminfo",
+        ),
+        (cgroup_room(), "the memory limit of the process's cgroup"),
+    ];
+    candidates
+        .into_iter()
+        .chain(process_limits(&status))
+        .filter_map(|(v, why)| v.map(|v| (v, why)))
+        .min_by_key(|&(v, _)| v)
+}
+
+/// A `Name:   123 kB` field of a /proc file, in bytes.
+fn kib_field(text: &str, name: &str) -> Option<u64> {
     text.lines()
-        .find_map(|l| l.strip_prefix("MemAvailable:"))
+        .find_map(|l| l.strip_prefix(name))
         .and_then(|rest| rest.trim().strip_suffix("kB"))
         .and_then(|kb| kb.trim().parse::<u64>().ok())
         .map(|kb| kb.saturating_mul(1024))
+}
+
+/// What the process's address-space and data limits leave beyond what it maps (`status`: /proc/self/status).
+#[cfg(unix)]
+fn process_limits(status: &str) -> [(Option<u64>, &'static str); 2] {
+    [
+        (
+            rlimit_room(libc::RLIMIT_AS, kib_field(status, "VmSize:")),
+            "the process's address-space limit, ulimit -v",
+        ),
+        (
+            rlimit_room(libc::RLIMIT_DATA, kib_field(status, "VmData:")),
+            "the process's data limit, ulimit -d",
+        ),
+    ]
+}
+
+#[cfg(not(unix))]
+fn process_limits(_status: &str) -> [(Option<u64>, &'static str); 2] {
+    [(None, ""), (None, "")]
+}
+
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+type Resource = libc::__rlimit_resource_t;
+#[cfg(all(unix, not(all(target_os = "linux", target_env = "gnu"))))]
+type Resource = libc::c_int;
+
+/// What a soft resource limit leaves beyond `used` (None where unlimited or unknown).
+#[cfg(unix)]
+fn rlimit_room(resource: Resource, used: Option<u64>) -> Option<u64> {
+    let mut lim = std::mem::MaybeUninit::<libc::rlimit>::zeroed();
+    // SAFETY: `lim` points to writable memory of the struct's size.
+    if unsafe { libc::getrlimit(resource, lim.as_mut_ptr()) } != 0 {
+        return None;
+    }
+    // SAFETY: getrlimit returned 0, so it filled the struct.
+    let lim = unsafe { lim.assume_init() };
+    if lim.rlim_cur == libc::RLIM_INFINITY {
+        return None;
+    }
+    #[allow(clippy::unnecessary_cast)] // rlim_t's width differs between platforms
+    Some((lim.rlim_cur as u64).saturating_sub(used.unwrap_or(0)))
+}
+
+/// What the process's cgroup leaves: v2 `memory.max − memory.current`, or v1 `memory.limit_in_bytes −
+/// memory.usage_in_bytes` (None where unlimited or not mounted).
+fn cgroup_room() -> Option<u64> {
+    let groups = std::fs::read_to_string("/proc/self/cgroup").ok()?;
+    let read = |p: String| -> Option<u64> { std::fs::read_to_string(p).ok()?.trim().parse().ok() };
+    for line in groups.lines() {
+        let mut parts = line.splitn(3, ':');
+        let (_, controllers, path) = (parts.next()?, parts.next()?, parts.next()?);
+        let (limit, usage) = if controllers.is_empty() {
+            let dir = format!("/sys/fs/cgroup{path}");
+            (
+                read(format!("{dir}/memory.max")),
+                read(format!("{dir}/memory.current")),
+            )
+        } else if controllers.split(',').any(|c| c == "memory") {
+            let dir = format!("/sys/fs/cgroup/memory{path}");
+            (
+                read(format!("{dir}/memory.limit_in_bytes")),
+                read(format!("{dir}/memory.usage_in_bytes")),
+            )
+        } else {
+            continue;
+        };
+        // v2 writes "max" (not a number) and v1 a page-rounded 2⁶³ where there is no limit
+        if let Some(limit) = limit.filter(|&l| l < 1 << 62) {
+            return Some(limit.saturating_sub(usage.unwrap_or(0)));
+        }
+    }
+    None
 }
 
 /// The bytes free to an unprivileged writer on the filesystem that will hold `path` (the nearest existing

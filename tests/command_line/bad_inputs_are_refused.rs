@@ -597,7 +597,7 @@ fn crafted_arm_cases() -> Vec<Case> {
         ),
         file(
             "urdf axis too short to normalise",
-            &["--arm tiny.urdf", "joint j2", "<axis xyz=\"1e-320 0 0\">"],
+            &["--arm tiny.urdf", "joint j2", "<axis xyz=\"1e-320 0.0 0.0\">"],
             "tiny.urdf",
             two("<axis xyz=\"1e-320 0 0\"/><limit lower=\"-2\" upper=\"2\" effort=\"10\" velocity=\"1\"/>"),
         ),
@@ -755,6 +755,38 @@ fn every_bad_input_is_refused_in_one_line_leaving_nothing() {
         failures.len(),
         failures.join("\n")
     );
+}
+
+/// The memory check takes the process's own limits (issue 33): under `ulimit -v` a sweep whose buffers would
+/// not fit in the address space left is refused up front in one line that names the flag and the bound, where it
+/// used to pass the check (against MemAvailable alone) and abort with a backtrace.
+fn a_process_memory_limit_bounds_the_memory_check() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 600000 && exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_forcesweep"))
+        .args([
+            "sweep", "--target", "0,2.2", "--at", "2:1.0", "--body", "100000", "--grid", "8",
+            "--cpu", "--out",
+        ])
+        .arg(&out)
+        .env("XDG_RUNTIME_DIR", tmp.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| !l.contains("XDG_RUNTIME_DIR"))
+        .collect();
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert_eq!(lines.len(), 1, "{stderr}");
+    assert!(
+        lines[0].contains("--body 100000") && lines[0].contains("ulimit -v"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
 }
 
 /// A sweep with no cell in 𝒜 cannot be made by `sweep` (it refuses), but a merge of shards that hold none can:
@@ -986,6 +1018,7 @@ crate::common::tests!(
         render_of_a_sweep_without_cells_in_the_redundant_space_says_so,
         the_largest_seed_is_a_seed,
         a_config_copied_elsewhere_repeats_its_run_byte_for_byte,
+        a_process_memory_limit_bounds_the_memory_check,
     ],
     gpu: [
     ],
