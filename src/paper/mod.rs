@@ -9,7 +9,7 @@ use std::time::Instant;
 use crate::gpu::heatmap::HeatmapKernel;
 use crate::gpu::Gpu;
 use crate::render::colormap::Colormap;
-use crate::render::figures::{draw_zoom_inset, map_figure, pair_figure, MapPanel};
+use crate::render::figures::{draw_zoom_inset, map_figure, pair_figure, pinv_dyn_pair, MapPanel};
 use crate::render::heatmap::{HeatStyle, Renderer, Scale};
 use crate::store::sweep::write_sweep;
 use crate::store::sweep_figures::{map_panel, SweepDir};
@@ -330,14 +330,7 @@ fn fig7_zooms(
 fn fig7_entries(ctx: &Ctx) -> anyhow::Result<Vec<Entry>> {
     let (a, b) = (panel(ctx, "psi_pinv")?, panel(ctx, "psi_dyn")?);
     let title = "Fig. 7: ψ over (q_{1}, q_{2}) for J^{+} (left) and J\\bar (right), A_{F} at the end of link 2";
-    let pa = MapPanel {
-        title: "J^{+}".into(),
-        ..a.clone()
-    };
-    let pb = MapPanel {
-        title: "J\\bar".into(),
-        ..b.clone()
-    };
+    let (pa, pb) = pinv_dyn_pair(&a, &b);
     let mut c = pair_figure(title, &pa, &pb, "ψ", &ctx.renderer, &ctx.note)?;
     let zoomed = fig7_zooms(ctx, &mut c, &a, &b)?;
     c.save(&ctx.root.join("fig7_psi.png"))?;

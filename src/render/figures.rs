@@ -70,6 +70,15 @@ pub struct MapPanel {
     pub region: bool,
 }
 
+/// Two panels of ψ, for J⁺ and for J̄, titled so for a side-by-side figure.
+pub fn pinv_dyn_pair(pinv: &MapPanel, dyn_: &MapPanel) -> (MapPanel, MapPanel) {
+    let titled = |p: &MapPanel, title: &str| MapPanel {
+        title: title.into(),
+        ..p.clone()
+    };
+    (titled(pinv, "J^{+}"), titled(dyn_, "J\\bar"))
+}
+
 impl MapPanel {
     /// The level below which [`draw_heatmap_marked`] paints the region, if this panel shows it.
     pub fn region_level(&self) -> Option<f32> {

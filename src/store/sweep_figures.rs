@@ -12,7 +12,9 @@ use crate::gpu::heatmap::HeatmapKernel;
 use crate::gpu::Gpu;
 use crate::model::Model;
 use crate::render::colormap::Colormap;
-use crate::render::figures::{default_style, map_figure, measure_label, pair_figure, MapPanel};
+use crate::render::figures::{
+    default_style, map_figure, measure_label, pair_figure, pinv_dyn_pair, MapPanel,
+};
 use crate::render::heatmap::{fmt_num, Field, Renderer, Scale, MAX_LEVELS};
 use crate::render::plots::ArmStyle;
 use crate::sweep::{StatJson, SweepRun, SweepSummary, MEASURES};
@@ -235,14 +237,7 @@ pub fn render_dir(
                     point.link + 1,
                     fmt_num(point.dist)
                 );
-                let pa = MapPanel {
-                    title: "J^{+}".into(),
-                    ..a.clone()
-                };
-                let pb = MapPanel {
-                    title: "J\\bar".into(),
-                    ..b.clone()
-                };
+                let (pa, pb) = pinv_dyn_pair(a, b);
                 pair_figure(&title, &pa, &pb, "ψ", renderer, &note)?.save(&path)?;
                 files.push(path);
             }
