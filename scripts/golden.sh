@@ -2,7 +2,8 @@
 # The golden suite: runs a fixed set of forcesweep jobs, one or more per subcommand and arm family, at modest
 # sizes, and writes a manifest of the SHA-256 of every output file. Two builds whose manifests are equal wrote the
 # same bytes. Files that carry provenance or timings are left out of the manifest (run.json), and simulate's
-# summary.json is hashed without its three keys of that kind (command, elapsed_s, steps_per_s).
+# summary.json is hashed without the three keys of that kind that builds before 2026-12-25 wrote there (command,
+# elapsed_s, steps_per_s; now in run.json), so that old and new builds compare.
 #
 #   scripts/golden.sh BIN OUTDIR        # e.g. scripts/golden.sh target/release/forcesweep /tmp/golden-new
 #   diff /tmp/golden-old/MANIFEST /tmp/golden-new/MANIFEST

@@ -119,7 +119,7 @@ def sweep(
 
 def simulate(config: Config, every: int = 1) -> dict[str, Any]:
     """A closed-loop run (the simulate config as a dict or a TOML file): t, q, qd, x, e, e_norm, s, tau
-    (the columns of trajectory.csv) and summary (summary.json)."""
+    (the columns of trajectory.csv), summary (summary.json) and elapsed_s."""
 
 def scenario(name: Literal["paper-hold", "paper-line", "paper-line-without"]) -> dict[str, Any]:
     """The config of a preset run as a dict."""

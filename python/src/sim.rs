@@ -89,9 +89,9 @@ pub fn simulate<'py>(
     d.set_item("e_norm", column(py, rows, None, |r| vec![r.e_norm])?)?;
     d.set_item("s", column(py, rows, None, |r| vec![r.s])?)?;
     d.set_item("tau", column(py, rows, Some(n), |r| r.tau.clone())?)?;
-    let mut summary = run_summary(&cfg, &w);
-    summary.command = vec!["python".into(), "forcesweep.simulate".into()];
-    d.set_item("summary", json_to_py(py, &summary)?)?;
+    // the summary is the command line's, a pure function of the config; the timing sits beside it
+    d.set_item("summary", json_to_py(py, &run_summary(&cfg, &w))?)?;
+    d.set_item("elapsed_s", w.elapsed_s)?;
     Ok(d)
 }
 

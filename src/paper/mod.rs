@@ -208,7 +208,7 @@ pub fn run(opts: &PaperOptions, gpu: Option<&Gpu>) -> anyhow::Result<()> {
     entries.extend(runs::simulations(&root, gpu, &ctx.sd, &ctx.renderer)?);
 
     let elapsed = t0.elapsed().as_secs_f64();
-    index::write_index(&root, &entries, &device, elapsed, (opts.grid, body_grid))?;
+    index::write_index(&root, &entries, &device, (opts.grid, body_grid))?;
     crate::util::provenance::RunJson::write(&root, &device, elapsed)?;
     let final_dir = out.commit()?;
     eprintln!(

@@ -109,6 +109,7 @@ pub fn write_runs(
     let t0 = Instant::now();
     let dir = AtomicDir::create(out, force)?;
     let mut written = Vec::new();
+    let mut timings = Vec::new();
     for (name, cfg) in runs {
         let d = dir.path().join(name);
         // not create_dir_all: a partial removed by an interrupt must not be created again
@@ -119,11 +120,13 @@ pub fn write_runs(
             AnySimConfig::Planar(c) => {
                 let w = write_run(c, &d, every, gpu, png)?;
                 report(name, &w);
+                timings.push(RunTiming::of(name, &w));
                 written.push((name.clone(), w));
             }
             AnySimConfig::Spatial(c) => {
                 let w = write_run_of::<3, SpatialArm>(c, &d, every, gpu, png)?;
                 report(name, &w);
+                timings.push(RunTiming::of(name, &w));
             }
         }
     }
@@ -136,7 +139,18 @@ pub fn write_runs(
         (true, None) => "the CPU renderer".to_string(),
     };
     let device = format!("simulation: f64 reference (single thread); figures: {figures}");
-    crate::util::provenance::RunJson::write(dir.path(), &device, t0.elapsed().as_secs_f64())?;
+    let run = SimRunJson {
+        run: crate::util::provenance::RunJson {
+            provenance: crate::util::provenance::Provenance::now(),
+            device,
+            elapsed_s: t0.elapsed().as_secs_f64(),
+        },
+        runs: timings,
+    };
+    write_atomic(
+        &dir.path().join("run.json"),
+        serde_json::to_string_pretty(&run)?.as_bytes(),
+    )?;
     dir.commit()
 }
 
@@ -311,12 +325,11 @@ pub struct Resolved<P = LinkPoint> {
 }
 
 /// `summary.json` of one run, typed once: written by [`write_run`], read by [`RunSummary::read`]. Keys are
-/// written in sorted order (the file's layout since its first version).
+/// written in sorted order (the file's layout since its first version). A pure function of the config: the
+/// command line and the timing are in `run.json` ([`SimRunJson`]), so two identical runs write the same summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSummary<const D: usize = 2, P = LinkPoint> {
-    pub command: Vec<String>,
     pub diverged: Option<DivergedRecord>,
-    pub elapsed_s: f64,
     pub forcesweep: String,
     pub input: SimConfig<D>,
     pub max_e_norm: f64,
@@ -324,8 +337,35 @@ pub struct RunSummary<const D: usize = 2, P = LinkPoint> {
     pub rms_e_norm: f64,
     pub samples: Vec<Sample>,
     pub steps_done: usize,
-    pub steps_per_s: f64,
     pub t_max_e_norm: f64,
+}
+
+/// `run.json` of a `simulate` output: the provenance, the device, the whole elapsed time and each run's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimRunJson {
+    #[serde(flatten)]
+    pub run: crate::util::provenance::RunJson,
+    pub runs: Vec<RunTiming>,
+}
+
+/// How long one run of a `simulate` output took (its name: "" for the output itself, or its subdirectory).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunTiming {
+    pub name: String,
+    pub steps: usize,
+    pub elapsed_s: f64,
+    pub steps_per_s: f64,
+}
+
+impl RunTiming {
+    fn of<const D: usize, A: SimArm<D>>(name: &str, w: &Written<D, A>) -> RunTiming {
+        RunTiming {
+            name: name.to_string(),
+            steps: w.result.steps,
+            elapsed_s: w.elapsed_s,
+            steps_per_s: w.result.steps as f64 / w.elapsed_s.max(1e-9),
+        }
+    }
 }
 
 /// One run of a pair, in the pair's `summary.json`.
@@ -392,10 +432,9 @@ pub fn run_summary<const D: usize, A: RunFigures<D>>(
     cfg: &SimConfig<D>,
     w: &Written<D, A>,
 ) -> RunSummary<D, A::SummaryPoint> {
-    let (sim, result, elapsed_s) = (&w.sim, &w.result, w.elapsed_s);
+    let (sim, result) = (&w.sim, &w.result);
     RunSummary {
         forcesweep: env!("CARGO_PKG_VERSION").into(),
-        command: std::env::args().collect(),
         input: cfg.clone(),
         resolved: Resolved {
             q0: sim.q0.clone(),
@@ -418,8 +457,6 @@ pub fn run_summary<const D: usize, A: RunFigures<D>>(
         rms_e_norm: result.rms_e_norm,
         steps_done: result.steps,
         diverged: diverged(result),
-        elapsed_s,
-        steps_per_s: result.steps as f64 / elapsed_s.max(1e-9),
     }
 }
 

@@ -757,6 +757,56 @@ fn every_bad_input_is_refused_in_one_line_leaving_nothing() {
     );
 }
 
+/// Every file under `dir` (recursively), relative to it, sorted.
+fn tree(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).unwrap().to_path_buf());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Two identical runs of `simulate` (a pair, with its figures) and of `paper` write the same bytes everywhere but
+/// in `run.json`, where the command line, the date and the timings are (issue 33: they were in `summary.json` and
+/// `index.html` too).
+fn two_identical_runs_differ_only_in_run_json() {
+    let tmp = tempfile::tempdir().unwrap();
+    for args in [
+        &["simulate", "--scenario", "paper-line", "--cpu"][..],
+        &["paper", "--cpu", "--grid", "12", "--body", "2", "--body-grid", "6"][..],
+    ] {
+        let outs: Vec<PathBuf> = ["a", "b"]
+            .iter()
+            .map(|k| tmp.path().join(format!("{}-{k}", args[0])))
+            .collect();
+        for out in &outs {
+            let mut a = args.to_vec();
+            a.extend(["--out", out.to_str().unwrap()]);
+            cli_ok(tmp.path(), &a);
+        }
+        let (ta, tb) = (tree(&outs[0]), tree(&outs[1]));
+        assert_eq!(ta, tb, "{}: the same files", args[0]);
+        assert!(ta.iter().any(|p| p.ends_with("summary.json")));
+        let mut differ = Vec::new();
+        for p in &ta {
+            if std::fs::read(outs[0].join(p)).unwrap() != std::fs::read(outs[1].join(p)).unwrap() {
+                differ.push(p.display().to_string());
+            }
+        }
+        differ.retain(|p| !p.ends_with("run.json"));
+        assert!(differ.is_empty(), "{}: {differ:?} differ between two identical runs", args[0]);
+    }
+}
+
 /// The memory check takes the process's own limits (issue 33): under `ulimit -v` a sweep whose buffers would
 /// not fit in the address space left is refused up front in one line that names the flag and the bound, where it
 /// used to pass the check (against MemAvailable alone) and abort with a backtrace.
@@ -976,8 +1026,8 @@ fn a_config_copied_elsewhere_repeats_its_run_byte_for_byte() {
     );
     for (run, skip) in [
         ("sweep", &["run.json"][..]),
-        // simulate's summary.json holds the command line and the timing, as run.json does
-        ("sim", &["summary.json", "run.json"][..]),
+        // the command line and the timing are in run.json alone
+        ("sim", &["run.json"][..]),
         ("mc", &["run.json"][..]),
     ] {
         let cfg = std::fs::read_to_string(work.join(run).join("config.toml")).unwrap();
@@ -1019,6 +1069,7 @@ crate::common::tests!(
         the_largest_seed_is_a_seed,
         a_config_copied_elsewhere_repeats_its_run_byte_for_byte,
         a_process_memory_limit_bounds_the_memory_check,
+        two_identical_runs_differ_only_in_run_json,
     ],
     gpu: [
     ],
