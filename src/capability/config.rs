@@ -210,14 +210,25 @@ impl CapabilityConfig {
         let samples = self.samples.unwrap_or(DEFAULT_SAMPLES);
         parse_samples(&samples.to_string())?;
         let first = arm.chain.joints[0].origin.translation.to_array();
-        let grid = VoxelGrid::around(first, reach_bound(&arm, &ranges), [0.0; 3], voxel)
-            .ok_or_else(|| {
-                InputError::new(
-                    "voxel",
-                    voxel,
-                    "the voxel box around the arm's reach would have more than 2³² − 1 voxels",
-                )
-            })?;
+        let reach = reach_bound(&arm, &ranges);
+        if voxel > 2.0 * reach {
+            return Err(InputError::new(
+                "voxel",
+                crate::util::fmt_value(voxel),
+                format!(
+                    "a voxel wider than the arm's reach ({:.3} m across) makes a map of one voxel",
+                    2.0 * reach
+                ),
+            )
+            .into());
+        }
+        let grid = VoxelGrid::around(first, reach, [0.0; 3], voxel).ok_or_else(|| {
+            InputError::new(
+                "voxel",
+                voxel,
+                "the voxel box around the arm's reach would have more than 2³² − 1 voxels",
+            )
+        })?;
         let spec = CapabilitySpec {
             multipliers: multipliers(arm.n()),
             arm,

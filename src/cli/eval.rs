@@ -140,7 +140,11 @@ impl Eval {
     fn planar_q(&self, model: &Model) -> anyhow::Result<Vec<f64>> {
         let n = model.n();
         match (&self.q, &self.target, &self.q_free) {
-            (Some(q), None, None) => parse_list("--q", q, Some(n), "joint angles (one per joint)"),
+            (Some(q), None, None) => {
+                let v = parse_list("--q", q, Some(n), "joint angles (one per joint)")?;
+                crate::util::check_joint_values("q", q, &v)?;
+                Ok(v)
+            }
             (None, Some(t), Some(free)) => {
                 let target = parse_vec2("--target", t, "coordinates X,Y")?;
                 if n < 2 {
@@ -208,6 +212,7 @@ impl Eval {
             );
         };
         let mut q = parse_list("--q", qtext, Some(n), "joint values (one per moving joint)")?;
+        crate::util::check_joint_values("q", qtext, &q)?;
         if let Some(t) = &self.target {
             let target =
                 DVector::from_vec(parse_list("--target", t, Some(3), "coordinates X,Y,Z")?);

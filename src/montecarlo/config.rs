@@ -15,6 +15,10 @@ use crate::cpu::control::{ControllerConfig, Gain, Metric, PhiDot};
 use crate::sim::{InverseName, TrajectorySpec};
 use crate::util::budget::{self, product, Needs};
 
+/// The largest force a study draws (N): a meganewton is far beyond any push on an arm, and forces much larger
+/// overflow the rollouts (every one diverges, so the study's medians are undefined).
+pub const MAX_FORCE: f64 = 1e6;
+
 /// A random quantity: a number, `{ uniform = [lo, hi] }`, `{ normal = [mean, sd] }` or `{ choice = [a, b, …] }`
 /// (exactly one of the three keys: a table with two of them, or another key, is refused).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -119,9 +123,14 @@ impl Dist {
     ) -> anyhow::Result<()> {
         let (a, b) = self.support();
         if a < lo || b > hi {
+            let f = crate::util::fmt_value;
             bail!(
-                "{key} = {}: draws from [{a}, {b}] fall outside [{lo}, {hi}] ({what})",
-                self.text()
+                "{key} = {}: draws from [{}, {}] fall outside [{}, {}] ({what})",
+                self.text(),
+                f(a),
+                f(b),
+                f(lo),
+                f(hi)
             );
         }
         Ok(())
@@ -130,9 +139,15 @@ impl Dist {
     /// The distribution as it is written in a study file.
     pub(crate) fn text(&self) -> String {
         match self {
-            Dist::Fixed(v) => v.to_string(),
-            Dist::Uniform { uniform: [a, b] } => format!("{{ uniform = [{a}, {b}] }}"),
-            Dist::Normal { normal: [m, s] } => format!("{{ normal = [{m}, {s}] }}"),
+            Dist::Fixed(v) => crate::util::fmt_value(*v),
+            Dist::Uniform { uniform: [a, b] } => {
+                let f = crate::util::fmt_value;
+                format!("{{ uniform = [{}, {}] }}", f(*a), f(*b))
+            }
+            Dist::Normal { normal: [m, s] } => {
+                let f = crate::util::fmt_value;
+                format!("{{ normal = [{}, {}] }}", f(*m), f(*s))
+            }
             Dist::Choice { choice } => format!(
                 "{{ choice = [{}] }}",
                 choice
@@ -726,8 +741,8 @@ impl StudyConfig {
             r.check_within(
                 "force.radius",
                 0.0,
-                f64::INFINITY,
-                "a distance off the link",
+                crate::cpu::arm::MAX_POINT_DISTANCE,
+                "a distance off the link, in m",
             )?;
         }
         if let Some(c) = &f.cone {
@@ -892,6 +907,12 @@ impl ForceDist {
     /// Refuses draws that would be clamped or never act: a position off the link, an onset before 0 or at or
     /// after the end of the run (`duration`), a force duration that is not positive.
     fn check_ranges(&self, duration: f64) -> anyhow::Result<()> {
+        self.magnitude.check_within(
+            "force.magnitude",
+            0.0,
+            MAX_FORCE,
+            "newtons, at most a meganewton: the direction is drawn apart",
+        )?;
         self.position.check_within(
             "force.position",
             0.0,

@@ -243,6 +243,38 @@ pub fn read_text_file(path: &std::path::Path, max: u64) -> std::io::Result<Strin
     })
 }
 
+/// A number as a message shows it: as Rust writes it (`0.25`, `-30`), or in exponent form (`1e300`) where that
+/// would run to more than 16 digits.
+pub fn fmt_value(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-6..1e16).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
+/// The largest joint value forcesweep takes (rad, or m for a prismatic joint): beyond it an angle is not resolved
+/// to 10⁻¹² rad in f64 (at 10⁴ rad the spacing of f64 is 2·10⁻¹²), so sin and cos of it are noise; a value that
+/// large is a typo, and is refused rather than evaluated.
+pub const MAX_JOINT_VALUE: f64 = 1e4;
+
+/// Refuses joint values `q` (given as `text` under `key`) beyond [`MAX_JOINT_VALUE`] in magnitude.
+pub fn check_joint_values(key: &'static str, text: &str, q: &[f64]) -> Result<(), InputError> {
+    match q.iter().position(|v| !(v.abs() <= MAX_JOINT_VALUE)) {
+        Some(i) => Err(InputError::new(
+            key,
+            text,
+            format!(
+                "joint {} is {}: joint values must lie within ±{MAX_JOINT_VALUE} (rad, or m for a prismatic \
+                 joint)",
+                i + 1,
+                fmt_value(q[i])
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// A path given in a config file read from `dir`: a relative one is taken from `dir`.
 pub fn path_beside(dir: &std::path::Path, p: std::path::PathBuf) -> std::path::PathBuf {
     match p.is_relative() && !dir.as_os_str().is_empty() {

@@ -492,6 +492,7 @@ fn cases() -> Vec<Case> {
     ]);
     v.extend(crafted_arm_cases());
     v.extend(far_point_cases());
+    v.extend(out_of_range_value_cases());
     if common::gpu().is_some() {
         // on the GPU, the 16-link limit comes before any shader is compiled
         v.push(case(
@@ -656,6 +657,59 @@ fn far_point_cases() -> Vec<Case> {
     ]
 }
 
+/// Values that used to be accepted silently (issue 33): a negative or meganewton-plus force (every rollout
+/// diverged and the medians were NaN, exit 0), a radius beyond the force-point bound, a joint value of 1e308, a
+/// voxel wider than the arm's reach.
+fn out_of_range_value_cases() -> Vec<Case> {
+    let panda = |force: &str| {
+        format!("arm = \"panda\"\nrollouts = 4\nduration = 0.1\n[force]\n{force}\nposition = 0.5\nonset = 0.0\n")
+    };
+    let file = |name: &'static str, says: &[&'static str], text: String| {
+        with_file(
+            case(name, "montecarlo --cpu --config DIR/s.toml --out OUT", says),
+            "s.toml",
+            text,
+        )
+    };
+    vec![
+        file(
+            "study negative magnitude",
+            &["force.magnitude = -30", "fall outside [0, 1000000]"],
+            panda("magnitude = -30.0\nradius = 0.06"),
+        ),
+        file(
+            "study magnitude of 1e30 N",
+            &["force.magnitude = 1e30", "fall outside [0, 1000000]"],
+            panda("magnitude = 1e30\nradius = 0.06"),
+        ),
+        file(
+            "study radius of 1e300 m",
+            &["force.radius = 1e300", "fall outside [0, 1000]"],
+            panda("magnitude = 30.0\nradius = 1e300"),
+        ),
+        file(
+            "planar study negative magnitude",
+            &["force.magnitude = -10", "fall outside [0, 1000000]"],
+            study("", "position = 0.5\nonset = 0.1").replace("magnitude = 10", "magnitude = -10"),
+        ),
+        case(
+            "urdf joint value 1e308",
+            "eval --arm panda --q 1e308,0,0,-1.5,0,1.5,0 --at panda_link4:0,0,0",
+            &["--q 1e308,0,0,-1.5,0,1.5,0", "joint 1 is 1e308", "±10000"],
+        ),
+        case(
+            "planar joint value 1e308",
+            "eval --arm paper --q 1e308,0,0,0 --at 2:1.0",
+            &["--q 1e308,0,0,0", "joint 1 is 1e308"],
+        ),
+        case(
+            "voxel wider than the reach",
+            "capability --cpu --arm panda --at panda_link4:0,0,0 --voxel 1e300 --samples 1000 --out OUT",
+            &["--voxel 1e300", "wider than the arm's reach"],
+        ),
+    ]
+}
+
 /// Runs the binary in `dir` with `args` (`DIR` and `OUT` replaced by the case's directory and output).
 fn run_in(dir: &Path, args: &[String]) -> (i32, String) {
     let out = dir.join("out");
@@ -782,7 +836,16 @@ fn two_identical_runs_differ_only_in_run_json() {
     let tmp = tempfile::tempdir().unwrap();
     for args in [
         &["simulate", "--scenario", "paper-line", "--cpu"][..],
-        &["paper", "--cpu", "--grid", "12", "--body", "2", "--body-grid", "6"][..],
+        &[
+            "paper",
+            "--cpu",
+            "--grid",
+            "12",
+            "--body",
+            "2",
+            "--body-grid",
+            "6",
+        ][..],
     ] {
         let outs: Vec<PathBuf> = ["a", "b"]
             .iter()
@@ -803,7 +866,11 @@ fn two_identical_runs_differ_only_in_run_json() {
             }
         }
         differ.retain(|p| !p.ends_with("run.json"));
-        assert!(differ.is_empty(), "{}: {differ:?} differ between two identical runs", args[0]);
+        assert!(
+            differ.is_empty(),
+            "{}: {differ:?} differ between two identical runs",
+            args[0]
+        );
     }
 }
 
