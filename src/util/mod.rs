@@ -260,7 +260,7 @@ pub const MAX_JOINT_VALUE: f64 = 1e4;
 
 /// Refuses joint values `q` (given as `text` under `key`) beyond [`MAX_JOINT_VALUE`] in magnitude.
 pub fn check_joint_values(key: &'static str, text: &str, q: &[f64]) -> Result<(), InputError> {
-    match q.iter().position(|v| !(v.abs() <= MAX_JOINT_VALUE)) {
+    match q.iter().position(|v| v.is_nan() || v.abs() > MAX_JOINT_VALUE) {
         Some(i) => Err(InputError::new(
             key,
             text,
