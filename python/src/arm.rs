@@ -1,5 +1,5 @@
 //! `Arm`: a planar n-link arm (forcesweep's `Model`) and the name it was given (`paper`, `paper:N`, a file); and
-//! `SpatialArm`: a spatial chain from a URDF file (or the `panda` preset), for `evaluate`.
+//! `UrdfArm`: a spatial chain from a URDF file (or the `panda` preset), for `evaluate`.
 
 use std::path::PathBuf;
 
@@ -12,7 +12,7 @@ use crate::value_error;
 /// A planar n-link arm: link lengths, masses, COMs, inertias, friction, payload and gravity.
 ///
 /// Build one with `Arm.paper()` (the 4-link arm of the paper's Appendix A), `Arm.paper(n)` (n of its links) or
-/// `Arm.from_toml(path)` (the arm file format of docs/reference.md). `Arm.from_urdf(path, tip)` gives a `SpatialArm`.
+/// `Arm.from_toml(path)` (the arm file format of docs/reference.md). `Arm.from_urdf(path, tip)` gives a `UrdfArm`.
 #[pyclass(name = "Arm", module = "forcesweep", frozen)]
 #[derive(Clone)]
 pub struct Arm {
@@ -63,8 +63,8 @@ impl Arm {
     /// studies are planar.
     #[staticmethod]
     #[pyo3(signature = (path, tip=None))]
-    fn from_urdf(path: PathBuf, tip: Option<String>) -> PyResult<SpatialArm> {
-        SpatialArm::load(&path.display().to_string(), tip.as_deref())
+    fn from_urdf(path: PathBuf, tip: Option<String>) -> PyResult<UrdfArm> {
+        UrdfArm::load(&path.display().to_string(), tip.as_deref())
     }
 
     /// The number of links (joints).
@@ -130,7 +130,7 @@ pub fn arm_arg(obj: &Bound<'_, PyAny>) -> PyResult<Arm> {
     if let Ok(a) = obj.cast::<Arm>() {
         return Ok(a.get().clone());
     }
-    if obj.cast::<SpatialArm>().is_ok() {
+    if obj.cast::<UrdfArm>().is_ok() {
         return Err(pyo3::exceptions::PyValueError::new_err(
             "arm: a URDF arm runs on evaluate (and on the command line's eval and simulate); the sweeps and \
              Monte Carlo studies are planar (issues 12 and 13)",
@@ -144,21 +144,21 @@ pub fn arm_arg(obj: &Bound<'_, PyAny>) -> PyResult<Arm> {
     }
 }
 
-/// A spatial arm from URDF (`Arm.from_urdf(path, tip)`, `SpatialArm.panda()`): its moving joints (q in chain order,
+/// A spatial arm from URDF (`Arm.from_urdf(path, tip)`, `UrdfArm.panda()`): its moving joints (q in chain order,
 /// root first), the tip link's origin as the task point (position task, m = 3) and force points given as
 /// `"LINK:X,Y,Z"` in that link's frame.
-#[pyclass(name = "SpatialArm", module = "forcesweep", frozen)]
+#[pyclass(name = "UrdfArm", module = "forcesweep", frozen)]
 #[derive(Clone)]
-pub struct SpatialArm {
+pub struct UrdfArm {
     pub arm: forcesweep::cpu::arm::Arm,
     /// The file or preset as given.
     pub spec: String,
 }
 
-impl SpatialArm {
-    pub fn load(spec: &str, tip: Option<&str>) -> PyResult<SpatialArm> {
+impl UrdfArm {
+    pub fn load(spec: &str, tip: Option<&str>) -> PyResult<UrdfArm> {
         let urdf = forcesweep::model::load_spatial(spec, tip).map_err(|e| value_error(e.into()))?;
-        Ok(SpatialArm {
+        Ok(UrdfArm {
             arm: forcesweep::cpu::arm::Arm {
                 chain: urdf.chain,
                 task: forcesweep::cpu::arm::Task::Position,
@@ -169,12 +169,12 @@ impl SpatialArm {
 }
 
 #[pymethods]
-impl SpatialArm {
+impl UrdfArm {
     /// The Franka Panda of example-robot-data (compiled in), tip `panda_hand` unless `tip` is given.
     #[staticmethod]
     #[pyo3(signature = (tip=None))]
-    fn panda(tip: Option<String>) -> PyResult<SpatialArm> {
-        SpatialArm::load("panda", tip.as_deref())
+    fn panda(tip: Option<String>) -> PyResult<UrdfArm> {
+        UrdfArm::load("panda", tip.as_deref())
     }
 
     /// The number of moving joints.
@@ -190,6 +190,6 @@ impl SpatialArm {
     }
 
     fn __repr__(&self) -> String {
-        format!("SpatialArm({:?}, n={})", self.spec, self.arm.n())
+        format!("UrdfArm({:?}, n={})", self.spec, self.arm.n())
     }
 }

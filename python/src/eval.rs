@@ -16,7 +16,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 
-use crate::arm::{arm_arg, SpatialArm};
+use crate::arm::{arm_arg, UrdfArm};
 use crate::{interrupted, value_error};
 
 /// Rows evaluated between two checks for Ctrl-C.
@@ -231,7 +231,7 @@ fn run_rows(
 
 /// evaluate(arm, q, at, force=None, weights=None, errors="raise") → dict of arrays, shapes (N, P, …): the
 /// native half of `forcesweep.evaluate` (which takes one point or q of shape (n,) and drops those axes). `arm`
-/// is an `Arm` (or a `--arm` string) or a `SpatialArm`.
+/// is an `Arm` (or a `--arm` string) or a `UrdfArm`.
 #[pyfunction]
 #[pyo3(signature = (arm, q, at, force=None, weights=None, errors="raise"))]
 pub fn evaluate<'py>(
@@ -261,7 +261,7 @@ pub fn evaluate<'py>(
             .collect::<Vec<_>>()
             .join(",")
     };
-    let which = match arm.cast::<SpatialArm>() {
+    let which = match arm.cast::<UrdfArm>() {
         Ok(u) => urdf_inputs(&u.get().arm, &at, force.as_deref())?,
         Err(_) => planar_inputs(arm_arg(arm)?.model, &at, force.as_deref(), &fmt)?,
     };

@@ -47,7 +47,7 @@ fn _forcesweep(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("MEASURES", forcesweep::sweep::MEASURES.to_vec())?;
     m.add_class::<arm::Arm>()?;
-    m.add_class::<arm::SpatialArm>()?;
+    m.add_class::<arm::UrdfArm>()?;
     m.add_class::<sweep::SweepResult>()?;
     m.add_function(wrap_pyfunction!(device::gpu_adapter, m)?)?;
     m.add_function(wrap_pyfunction!(eval::evaluate, m)?)?;
