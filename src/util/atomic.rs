@@ -3,12 +3,59 @@
 //! complete — by an atomic exchange where the target exists ([`replace_dir`], with a fallback that a later run
 //! repairs), so that a reader sees the old output or the new one, never none. Unfinished outputs are registered
 //! with [`super::interrupt`] (SIGINT/SIGTERM remove them), and those of processes that died are removed by the
-//! next run for the same target ([`remove_stale_partials`]). `--out` naming a file is refused ([`check_out_dir`]).
+//! next run for the same target ([`remove_stale_partials`]). A run holds an advisory lock ([`Lock`], `flock`) on
+//! its partial for as long as it lives, so that a partial is removed only when its lock is free — proof that no
+//! process holds it, in any PID namespace and, on a filesystem that shares locks (local ones, NFS with lockd or
+//! v4), on any host — and its PID is not alive here either. `--out` naming a file is refused ([`check_out_dir`]).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+
+/// An exclusive advisory lock (`flock`) on a file or directory, held while the value lives (and released by the
+/// kernel when the process ends, however it ends).
+#[derive(Debug)]
+pub struct Lock(#[allow(dead_code)] std::fs::File);
+
+impl Lock {
+    /// Takes the lock on `path` without waiting: `None` where another open file holds it.
+    pub fn try_take(path: &Path) -> std::io::Result<Option<Lock>> {
+        let f = std::fs::File::open(path)?;
+        Ok(try_flock(&f)?.then_some(Lock(f)))
+    }
+
+    /// Takes the lock on an open file without waiting: `None` where another holds it.
+    pub fn try_take_file(f: &std::fs::File) -> std::io::Result<Option<Lock>> {
+        let f = f.try_clone()?;
+        Ok(try_flock(&f)?.then_some(Lock(f)))
+    }
+}
+
+/// `flock(LOCK_EX | LOCK_NB)`: true where taken, false where another holds it.
+#[cfg(unix)]
+fn try_flock(f: &std::fs::File) -> std::io::Result<bool> {
+    use std::os::unix::io::AsRawFd;
+    // SAFETY: a valid open descriptor; flock only reads its arguments.
+    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+        return Ok(true);
+    }
+    let e = std::io::Error::last_os_error();
+    match e.raw_os_error() {
+        Some(libc::EWOULDBLOCK) => Ok(false),
+        _ => Err(e),
+    }
+}
+
+#[cfg(not(unix))]
+fn try_flock(_f: &std::fs::File) -> std::io::Result<bool> {
+    Ok(true)
+}
+
+/// Whether another process holds the lock of `path` (false where it is free or cannot be asked).
+fn locked_elsewhere(path: &Path) -> bool {
+    matches!(Lock::try_take(path), Ok(None))
+}
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder (`.NAME.partial-PID.XXXXXX`, removed
 /// by an interrupt), flushed and synced, then renamed over the target, so a crash leaves either the old file or
@@ -33,6 +80,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
         .tempfile_in(dir)
         .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
     let pending = super::interrupt::Pending::new(tmp.path());
+    // held while the file is written: another process's cleanup leaves it alone
+    let _lock = Lock::try_take_file(tmp.as_file()).ok().flatten();
     tmp.write_all(bytes)
         .and_then(|_| tmp.as_file().sync_all())
         .with_context(|| format!("cannot write {}", path.display()))?;
@@ -84,7 +133,7 @@ fn partial_pid(entry: &str, name: &str) -> Option<u32> {
 }
 
 /// Removes the unfinished outputs for `target` that processes no longer alive left beside it (a SIGKILL, a power
-/// cut): `.NAME.partial-PID*` whose PID is gone. A `.NAME.partial-PID.old` — the old tree set aside by the
+/// cut): `.NAME.partial-PID*` whose lock ([`Lock`]) is free and whose PID is gone. A `.NAME.partial-PID.old` — the old tree set aside by the
 /// fallback of [`replace_dir`] — is moved back to `NAME` when `NAME` is missing, so that a kill between the
 /// fallback's two renames never loses the old output. Returns what it removed or restored.
 pub fn remove_stale_partials(target: &Path) -> Vec<PathBuf> {
@@ -105,10 +154,13 @@ pub fn remove_stale_partials(target: &Path) -> Vec<PathBuf> {
         let Some(pid) = partial_pid(&entry, &name) else {
             continue;
         };
-        if pid == std::process::id() || super::interrupt::process_alive(pid) {
+        let p = dir.join(&entry);
+        // a held lock: a live run, perhaps in another PID namespace or on another host; a free lock and a PID
+        // alive here: perhaps an older forcesweep's run (it took no lock) — neither is proven dead
+        if pid == std::process::id() || locked_elsewhere(&p) || super::interrupt::process_alive(pid)
+        {
             continue;
         }
-        let p = dir.join(&entry);
         if entry.ends_with(".old") && std::fs::symlink_metadata(target).is_err() {
             if std::fs::rename(&p, target).is_ok() {
                 done.push(p);
@@ -219,6 +271,8 @@ pub struct AtomicDir {
     tmp: PathBuf,
     overwrite: bool,
     _pending: super::interrupt::Pending,
+    /// Held from before the partial has its name until this value is dropped.
+    _lock: Lock,
 }
 
 impl AtomicDir {
@@ -247,12 +301,13 @@ impl AtomicDir {
             std::fs::remove_dir_all(&tmp)?;
         }
         let pending = super::interrupt::Pending::new(&tmp);
-        std::fs::create_dir(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        let lock = create_locked_dir(&tmp)?;
         Ok(AtomicDir {
             target: target.to_path_buf(),
             tmp,
             overwrite,
             _pending: pending,
+            _lock: lock,
         })
     }
 
@@ -282,6 +337,26 @@ impl AtomicDir {
         }
         Ok(self.target.clone())
     }
+}
+
+/// Creates the directory `path` already locked: made under a temporary name (`path` + `.creating`), locked, then
+/// renamed (the lock follows the directory), so that no other process ever sees `path` itself unlocked.
+fn create_locked_dir(path: &Path) -> anyhow::Result<Lock> {
+    let mut creating = path.as_os_str().to_owned();
+    creating.push(".creating");
+    let creating = PathBuf::from(creating);
+    if creating.exists() {
+        std::fs::remove_dir_all(&creating)?;
+    }
+    let pending = super::interrupt::Pending::new(&creating);
+    std::fs::create_dir(&creating).with_context(|| format!("cannot create {}", path.display()))?;
+    let lock = Lock::try_take(&creating)
+        .with_context(|| format!("cannot lock {}", creating.display()))?
+        .ok_or_else(|| anyhow::anyhow!("{}: locked by another process", creating.display()))?;
+    std::fs::rename(&creating, path)
+        .with_context(|| format!("cannot create {}", path.display()))?;
+    drop(pending);
+    Ok(lock)
 }
 
 impl Drop for AtomicDir {

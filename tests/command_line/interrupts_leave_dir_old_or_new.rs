@@ -364,9 +364,52 @@ fn a_complete_study_killed_before_it_was_moved_in_is_finished_by_resume() {
     }
 }
 
+/// A PID no process has here.
+fn dead_pid() -> u32 {
+    (1_000_000..4_000_000)
+        .rev()
+        .find(|&p| !forcesweep::util::interrupt::process_alive(p))
+        .expect("a free PID")
+}
+
+/// A partial whose PID is not alive here but whose lock is held — a run in another PID namespace (a container,
+/// or another node on a shared filesystem, as in the Slurm workflow) — is left alone by a run for the same DIR,
+/// which still writes DIR; once its lock is free (that run gone) the next run removes it. Before the lock, the
+/// second run judged the partial by kill(PID, 0) alone and deleted a live run's work.
+fn a_partial_locked_by_a_run_elsewhere_is_left_alone_until_its_lock_is_free() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("c6");
+    let partial = tmp.path().join(format!(".c6.partial-{}", dead_pid()));
+    std::fs::create_dir(&partial).unwrap();
+    std::fs::write(partial.join("work"), b"a live run's work").unwrap();
+    // this test's process stands for the run elsewhere: it holds the lock, and its PID is not the partial's
+    let lock = forcesweep::util::atomic::Lock::try_take(&partial)
+        .unwrap()
+        .expect("the lock is free");
+    run_ok(&small_sweep(&out));
+    assert!(
+        out.join("summary.json").is_file(),
+        "the second run wrote DIR"
+    );
+    assert!(
+        partial.join("work").is_file(),
+        "the locked partial was removed"
+    );
+    drop(lock);
+    let mut again = small_sweep(&out);
+    again.push("--overwrite".into());
+    run_ok(&again);
+    assert!(
+        !partial.exists(),
+        "a partial with a free lock and a dead PID stays"
+    );
+    assert!(hidden_partials(tmp.path(), "c6").is_empty());
+}
+
 crate::common::tests!(
     cpu: [
         sigint_sigterm_and_sigkill_leave_the_old_or_the_complete_new_dir,
+        a_partial_locked_by_a_run_elsewhere_is_left_alone_until_its_lock_is_free,
         a_signal_during_the_replacement_lands_after_it_and_a_kill_in_the_fallback_is_repaired,
         a_complete_study_killed_before_it_was_moved_in_is_finished_by_resume,
     ],
