@@ -115,6 +115,14 @@ fn open_partial(
     mode: RunMode,
 ) -> anyhow::Result<PartialState> {
     crate::util::check_out_dir(out)?;
+    // a partial another run holds (in any PID namespace, on any host sharing the locks) is that run's
+    if partial.exists() && crate::util::atomic::locked_elsewhere(partial) {
+        bail!(
+            "{}: another run is writing this study now (it holds the partial's lock); wait for it to end, or \
+             write elsewhere",
+            partial.display()
+        );
+    }
     // first what interrupted runs left (it may move an old DIR back), then whether DIR may be written
     clean_leftovers(out, partial)?;
     if out.exists() && !mode.overwrite {
@@ -335,7 +343,12 @@ pub fn run_study(
     let t0 = Instant::now();
     let partial = PathBuf::from(format!("{}.partial", out.display()));
     let cfg_text = toml::to_string(&study.cfg)?;
-    if open_partial(out, &partial, &cfg_text, shard, device, mode)? == PartialState::Complete {
+    let state = open_partial(out, &partial, &cfg_text, shard, device, mode)?;
+    // held until this run ends: another run for DIR refuses the partial instead of discarding or mixing it
+    let _lock = crate::util::atomic::Lock::try_take(&partial)
+        .with_context(|| format!("cannot lock {}", partial.display()))?
+        .ok_or_else(|| anyhow::anyhow!("{}: another run took it first", partial.display()))?;
+    if state == PartialState::Complete {
         eprintln!(
             "notice: {}: the study is complete; moving it into place",
             partial.display()

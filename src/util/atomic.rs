@@ -53,7 +53,7 @@ fn try_flock(_f: &std::fs::File) -> std::io::Result<bool> {
 }
 
 /// Whether another process holds the lock of `path` (false where it is free or cannot be asked).
-fn locked_elsewhere(path: &Path) -> bool {
+pub fn locked_elsewhere(path: &Path) -> bool {
     matches!(Lock::try_take(path), Ok(None))
 }
 

@@ -406,8 +406,49 @@ fn a_partial_locked_by_a_run_elsewhere_is_left_alone_until_its_lock_is_free() {
     assert!(hidden_partials(tmp.path(), "c6").is_empty());
 }
 
+/// A Monte Carlo study's `DIR.partial` is held by its run: a second run for DIR while the lock is held refuses in
+/// one line (it neither resumes, discards nor mixes into a live run's batches); with the lock free it proceeds.
+fn a_study_partial_held_by_another_run_is_refused_not_discarded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("mc");
+    let partial = tmp.path().join("mc.partial");
+    std::fs::create_dir_all(partial.join("batches")).unwrap();
+    std::fs::write(partial.join("batches/live"), b"a live run's batch").unwrap();
+    let lock = forcesweep::util::atomic::Lock::try_take(&partial)
+        .unwrap()
+        .expect("the lock is free");
+    let args: Vec<String> = [
+        "montecarlo",
+        "--cpu",
+        "--rollouts",
+        "4",
+        "--overwrite",
+        "--out",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([out.display().to_string()])
+    .collect();
+    let o = bin().args(&args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("another run is writing this study now"),
+        "{stderr}"
+    );
+    assert!(
+        partial.join("batches/live").is_file(),
+        "the live run's batch was discarded"
+    );
+    drop(lock);
+    run_ok(&args);
+    assert!(out.join("summary.json").is_file());
+    assert!(!partial.exists());
+}
+
 crate::common::tests!(
     cpu: [
+        a_study_partial_held_by_another_run_is_refused_not_discarded,
         sigint_sigterm_and_sigkill_leave_the_old_or_the_complete_new_dir,
         a_partial_locked_by_a_run_elsewhere_is_left_alone_until_its_lock_is_free,
         a_signal_during_the_replacement_lands_after_it_and_a_kill_in_the_fallback_is_repaired,
