@@ -18,6 +18,8 @@ use crate::spec::manifold::{ManifoldEngine, ManifoldSpec};
 use crate::spec::{ChunkEngine, SweepSpec};
 use crate::sweep::manifold::reference::Twin;
 use crate::sweep::reference::Reference;
+use crate::util::atomic::AtomicDir;
+use anyhow::Context;
 
 /// The engine of a sweep: the WGSL kernel on `gpu`, or the f64 reference without one. `aux` asks the kernel for
 /// the valid masks and solved joints (the reference always computes them).
@@ -123,8 +125,10 @@ pub fn check_render_out(
     Ok(())
 }
 
-/// `forcesweep render`: the PNGs of the sweep in `dir` into `out` ([`check_render_out`] first; each PNG written
-/// atomically).
+/// `forcesweep render`: the PNGs of the sweep in `dir` into `out` ([`check_render_out`] first). They are drawn
+/// into a hidden staging directory beside `out` (`.OUT.render.partial-PID`, an [`AtomicDir`]: locked, removed by
+/// an interrupt and, after a kill, by the next run) and moved into `out` together only once every one is drawn,
+/// so an interrupted or disk-full render leaves none of its PNGs in `out` to block its retry.
 pub fn render_to_dir(
     dir: &std::path::Path,
     out: &std::path::Path,
@@ -133,5 +137,28 @@ pub fn render_to_dir(
     overwrite: bool,
 ) -> anyhow::Result<Vec<std::path::PathBuf>> {
     check_render_out(dir, out, overwrite)?;
-    crate::store::sweep_figures::draw_sweep_dir(dir, out, gpu, opts)
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let parent = out.parent().filter(|p| !p.as_os_str().is_empty());
+    let stage_target = parent
+        .unwrap_or(std::path::Path::new("."))
+        .join(format!("{name}.render"));
+    let stage = AtomicDir::create(&stage_target, true)?;
+    let drawn = crate::store::sweep_figures::draw_sweep_dir(dir, stage.path(), gpu, opts)?;
+    std::fs::create_dir_all(out)?;
+    let mut files = Vec::with_capacity(drawn.len());
+    crate::util::interrupt::critical(|| -> anyhow::Result<()> {
+        for f in &drawn {
+            let to = out.join(f.file_name().unwrap_or_default());
+            std::fs::rename(f, &to)
+                .with_context(|| format!("cannot move {} into {}", f.display(), out.display()))?;
+            files.push(to);
+        }
+        Ok(())
+    })?;
+    // the staging directory, empty now, goes with `stage`
+    drop(stage);
+    Ok(files)
 }

@@ -227,6 +227,7 @@ pub fn render_dir(
                 let path = out.join(format!("{branch}_{m}_p{k}.png"));
                 map_figure(&sd.model, &p, renderer, &note)?.save(&path)?;
                 files.push(path);
+                fail_for_tests(files.len())?;
                 panels.insert(m, p);
             }
             if let (Some(a), Some(b)) = (panels.get("psi_pinv"), panels.get("psi_dyn")) {
@@ -244,6 +245,20 @@ pub fn render_dir(
         }
     }
     Ok(files)
+}
+
+/// FORCESWEEP_FAIL_AFTER_PNGS=N (tests): fail as a full disk would once N PNGs are written, so that the tests can
+/// see what an interrupted render leaves.
+fn fail_for_tests(written: usize) -> anyhow::Result<()> {
+    match std::env::var("FORCESWEEP_FAIL_AFTER_PNGS")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+    {
+        Some(n) if written >= n => {
+            bail!("stopped after {written} PNGs (FORCESWEEP_FAIL_AFTER_PNGS)")
+        }
+        _ => Ok(()),
+    }
 }
 
 /// How `forcesweep render` and `sweep --png` draw a sweep directory.

@@ -273,6 +273,8 @@ pub struct AtomicDir {
     _pending: super::interrupt::Pending,
     /// Held from before the partial has its name until this value is dropped.
     _lock: Lock,
+    /// Whether the tree at `tmp` stays when this value is dropped (a replaced tree that could not be deleted).
+    keep_tmp: bool,
 }
 
 impl AtomicDir {
@@ -308,6 +310,7 @@ impl AtomicDir {
             overwrite,
             _pending: pending,
             _lock: lock,
+            keep_tmp: false,
         })
     }
 
@@ -318,7 +321,7 @@ impl AtomicDir {
 
     /// Moves the finished directory into place (an interrupt lands before or after, never between), then deletes
     /// the tree it replaced.
-    pub fn commit(self) -> anyhow::Result<PathBuf> {
+    pub fn commit(mut self) -> anyhow::Result<PathBuf> {
         type Old = Option<(PathBuf, super::interrupt::Pending)>;
         let old = super::interrupt::critical(|| -> anyhow::Result<Old> {
             if std::fs::symlink_metadata(&self.target).is_ok() && !self.overwrite {
@@ -332,8 +335,23 @@ impl AtomicDir {
             }))
         })?;
         if let Some((o, _pending)) = old {
-            std::fs::remove_dir_all(&o)
-                .with_context(|| format!("cannot delete the replaced {}", o.display()))?;
+            // the new tree is in place: a replaced tree that cannot be deleted is a warning, not a failure; it
+            // keeps its partial name, so the next run for the target removes it (or says again that it cannot)
+            // FORCESWEEP_UNDELETABLE_REPLACED (tests): as if the replaced tree could not be deleted (root deletes
+            // anything, so a test cannot make one)
+            let removed = match std::env::var_os("FORCESWEEP_UNDELETABLE_REPLACED") {
+                Some(_) => Err(std::io::Error::from(std::io::ErrorKind::PermissionDenied)),
+                None => std::fs::remove_dir_all(&o),
+            };
+            if let Err(e) = removed {
+                eprintln!(
+                    "warning: {} is in place, but the tree it replaced could not be deleted ({e}); it is left \
+                     as {} for the next run to remove",
+                    self.target.display(),
+                    o.display()
+                );
+                self.keep_tmp = true;
+            }
         }
         Ok(self.target.clone())
     }
@@ -362,7 +380,7 @@ fn create_locked_dir(path: &Path) -> anyhow::Result<Lock> {
 impl Drop for AtomicDir {
     fn drop(&mut self) {
         // an unfinished run leaves nothing behind (after an exchange, this is the replaced tree)
-        if self.tmp.exists() {
+        if !self.keep_tmp && self.tmp.exists() {
             let _ = std::fs::remove_dir_all(&self.tmp);
         }
     }

@@ -296,10 +296,95 @@ fn shards_of_different_devices_merge_only_when_allowed_and_then_say_so() {
     assert_eq!(&run["mixed_devices"], &summary["mixed_devices"]);
 }
 
+/// A render that fails midway (as on a full disk, FORCESWEEP_FAIL_AFTER_PNGS=3) leaves none of its PNGs in
+/// `--out` and no staging directory, so its retry without `--overwrite` is not blocked; before, the PNGs written
+/// so far stayed and the retry was refused.
+fn an_interrupted_render_leaves_no_pngs_to_block_its_retry() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (s, r) = (tmp.path().join("s"), tmp.path().join("r"));
+    let (s, r) = (s.to_str().unwrap(), r.to_str().unwrap());
+    ok(&[
+        "sweep", "--cpu", "--target", "0,2.2", "--at", "2:1.0", "--grid", "16", "--out", s,
+    ]);
+    let o = Command::new(env!("CARGO_BIN_EXE_forcesweep"))
+        .args(["render", s, "--cpu", "--out", r])
+        .env("FORCESWEEP_FAIL_AFTER_PNGS", "3")
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let pngs = |d: &str| -> Vec<String> {
+        std::fs::read_dir(d)
+            .map(|es| {
+                es.filter_map(|e| e.ok())
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .filter(|n| n.ends_with(".png"))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    assert!(pngs(r).is_empty(), "left in --out: {:?}", pngs(r));
+    let left: Vec<String> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(left.is_empty(), "staging left: {left:?}");
+    ok(&["render", s, "--cpu", "--out", r]);
+    assert_eq!(pngs(r).len(), 12);
+}
+
+/// `--overwrite` whose new tree is in place but whose replaced tree cannot be deleted exits 0 with a warning (it
+/// used to exit 1 after it had succeeded), leaves the old tree under its partial name, and the next run for DIR
+/// removes it.
+fn an_overwrite_that_cannot_delete_the_old_tree_succeeds_with_a_warning() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("s");
+    let o = out.to_str().unwrap();
+    let sweep = [
+        "sweep", "--cpu", "--target", "0,2.2", "--at", "2:1.0", "--grid", "16", "--out", o,
+    ];
+    ok(&sweep);
+    let mut again = sweep.to_vec();
+    again.push("--overwrite");
+    let run = Command::new(env!("CARGO_BIN_EXE_forcesweep"))
+        .args(&again)
+        .env("FORCESWEEP_UNDELETABLE_REPLACED", "1")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    assert!(
+        stderr.contains("warning:") && stderr.contains("could not be deleted"),
+        "{stderr}"
+    );
+    assert!(out.join("summary.json").is_file());
+    let hidden = |d: &Path| -> Vec<String> {
+        std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(".s.partial-"))
+            .collect()
+    };
+    assert_eq!(
+        hidden(tmp.path()).len(),
+        1,
+        "the old tree keeps its partial name"
+    );
+    ok(&again);
+    assert!(hidden(tmp.path()).is_empty(), "the next run removes it");
+}
+
 crate::common::tests!(
     cpu: [
         out_naming_a_file_is_refused_before_any_work,
         render_replaces_pngs_only_with_overwrite_and_force_is_its_hidden_old_name,
+        an_interrupted_render_leaves_no_pngs_to_block_its_retry,
+        an_overwrite_that_cannot_delete_the_old_tree_succeeds_with_a_warning,
         a_study_resumed_on_another_device_is_refused_unless_allowed_and_then_recorded,
         shards_of_different_devices_merge_only_when_allowed_and_then_say_so,
     ],
