@@ -15,9 +15,9 @@ use crate::cpu::control::{ControllerConfig, Gain, Metric, PhiDot};
 use crate::sim::{InverseName, TrajectorySpec};
 use crate::util::budget::{self, product, Needs};
 
-/// The largest force a study draws (N): a meganewton is far beyond any push on an arm, and forces much larger
-/// overflow the rollouts (every one diverges, so the study's medians are undefined).
-pub const MAX_FORCE: f64 = 1e6;
+/// The largest force a study draws (N): a giganewton is far beyond any push on an arm (a study of divergence
+/// needs a few meganewtons), and forces much larger overflow the rollouts' numbers.
+pub const MAX_FORCE: f64 = 1e9;
 
 /// A random quantity: a number, `{ uniform = [lo, hi] }`, `{ normal = [mean, sd] }` or `{ choice = [a, b, …] }`
 /// (exactly one of the three keys: a table with two of them, or another key, is refused).
@@ -911,7 +911,7 @@ impl ForceDist {
             "force.magnitude",
             0.0,
             MAX_FORCE,
-            "newtons, at most a meganewton: the direction is drawn apart",
+            "newtons, at most a giganewton: the direction is drawn apart",
         )?;
         self.position.check_within(
             "force.position",

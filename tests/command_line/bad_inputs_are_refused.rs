@@ -657,8 +657,8 @@ fn far_point_cases() -> Vec<Case> {
     ]
 }
 
-/// Values that used to be accepted silently (issue 33): a negative or meganewton-plus force (every rollout
-/// diverged and the medians were NaN, exit 0), a radius beyond the force-point bound, a joint value of 1e308, a
+/// Values that used to be accepted silently (issue 33): a negative or giganewton-plus force (1e30 N: every
+/// rollout diverged and the medians were NaN, exit 0), a radius beyond the force-point bound, a joint value of 1e308, a
 /// voxel wider than the arm's reach.
 fn out_of_range_value_cases() -> Vec<Case> {
     let panda = |force: &str| {
@@ -674,12 +674,12 @@ fn out_of_range_value_cases() -> Vec<Case> {
     vec![
         file(
             "study negative magnitude",
-            &["force.magnitude = -30", "fall outside [0, 1000000]"],
+            &["force.magnitude = -30", "fall outside [0, 1000000000]"],
             panda("magnitude = -30.0\nradius = 0.06"),
         ),
         file(
             "study magnitude of 1e30 N",
-            &["force.magnitude = 1e30", "fall outside [0, 1000000]"],
+            &["force.magnitude = 1e30", "fall outside [0, 1000000000]"],
             panda("magnitude = 1e30\nradius = 0.06"),
         ),
         file(
@@ -689,7 +689,7 @@ fn out_of_range_value_cases() -> Vec<Case> {
         ),
         file(
             "planar study negative magnitude",
-            &["force.magnitude = -10", "fall outside [0, 1000000]"],
+            &["force.magnitude = -10", "fall outside [0, 1000000000]"],
             study("", "position = 0.5\nonset = 0.1").replace("magnitude = 10", "magnitude = -10"),
         ),
         case(
