@@ -100,6 +100,21 @@ pub fn parse_samples(text: &str) -> Result<u64, InputError> {
     Ok(v as u64)
 }
 
+/// Refuses a voxel wider than the arm's reach (`reach`: the bound on the tip's distance from the first joint).
+fn voxel_within_reach(voxel: f64, reach: f64) -> Result<(), InputError> {
+    if voxel > 2.0 * reach {
+        return Err(InputError::new(
+            "voxel",
+            crate::util::fmt_value(voxel),
+            format!(
+                "a voxel wider than the arm's reach ({:.3} m across) makes a map of one voxel",
+                2.0 * reach
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Parses `--voxel`: a finite edge length > 0 (m).
 pub fn parse_voxel(text: &str) -> Result<f64, InputError> {
     match text.trim().parse::<f64>() {
@@ -211,17 +226,7 @@ impl CapabilityConfig {
         parse_samples(&samples.to_string())?;
         let first = arm.chain.joints[0].origin.translation.to_array();
         let reach = reach_bound(&arm, &ranges);
-        if voxel > 2.0 * reach {
-            return Err(InputError::new(
-                "voxel",
-                crate::util::fmt_value(voxel),
-                format!(
-                    "a voxel wider than the arm's reach ({:.3} m across) makes a map of one voxel",
-                    2.0 * reach
-                ),
-            )
-            .into());
-        }
+        voxel_within_reach(voxel, reach)?;
         let grid = VoxelGrid::around(first, reach, [0.0; 3], voxel).ok_or_else(|| {
             InputError::new(
                 "voxel",

@@ -811,24 +811,6 @@ fn every_bad_input_is_refused_in_one_line_leaving_nothing() {
     );
 }
 
-/// Every file under `dir` (recursively), relative to it, sorted.
-fn tree(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.push(p.strip_prefix(dir).unwrap().to_path_buf());
-            }
-        }
-    }
-    out.sort();
-    out
-}
-
 /// Two identical runs of `simulate` (a pair, with its figures) and of `paper` write the same bytes everywhere but
 /// in `run.json`, where the command line, the date and the timings are (issue 33: they were in `summary.json` and
 /// `index.html` too).
@@ -856,7 +838,7 @@ fn two_identical_runs_differ_only_in_run_json() {
             a.extend(["--out", out.to_str().unwrap()]);
             cli_ok(tmp.path(), &a);
         }
-        let (ta, tb) = (tree(&outs[0]), tree(&outs[1]));
+        let (ta, tb) = (common::tree(&outs[0]), common::tree(&outs[1]));
         assert_eq!(ta, tb, "{}: the same files", args[0]);
         assert!(ta.iter().any(|p| p.ends_with("summary.json")));
         let mut differ = Vec::new();

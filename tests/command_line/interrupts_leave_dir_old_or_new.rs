@@ -88,19 +88,10 @@ fn run_ok(args: &[String]) {
 
 /// Every file under `dir`, relative.
 fn files(dir: &Path) -> BTreeSet<String> {
-    let mut out = BTreeSet::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.insert(p.strip_prefix(dir).unwrap().display().to_string());
-            }
-        }
-    }
-    out
+    crate::common::tree(dir)
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect()
 }
 
 /// The hidden partials of `name` in `parent` (`.NAME.partial-…`).

@@ -188,11 +188,14 @@ fn the_refined_minimum_holds_the_task_to_1e_10_and_its_measures_are_evals() {
                 {
                     assert_eq!(q[j], v, "{name}: free joint {j} moved");
                 }
-                let dir = nalgebra::DVector::from_column_slice(&spec.force_dir);
-                let ev =
-                    evaluate_arm(&spec.arm, q, spec.points[p], Some(dir.clone()), None).unwrap();
-                let f = ev.psi_f.unwrap();
-                let want = [ev.psi.pinv, ev.psi.dyn_, f.pinv, f.dyn_, ev.s][m];
+                // eval's measure m of point p at q
+                let eval_at = |q: &[f64]| {
+                    let dir = nalgebra::DVector::from_column_slice(&spec.force_dir);
+                    let ev = evaluate_arm(&spec.arm, q, spec.points[p], Some(dir), None).unwrap();
+                    let f = ev.psi_f.unwrap();
+                    [ev.psi.pinv, ev.psi.dyn_, f.pinv, f.dyn_, ev.s][m]
+                };
+                let want = eval_at(q);
                 assert!(
                     (st.grid_min_f64 - want).abs() <= 1e-12 * want.abs().max(1e-12),
                     "{name}: {} vs eval {want}",
@@ -218,10 +221,7 @@ fn the_refined_minimum_holds_the_task_to_1e_10_and_its_measures_are_evals() {
                     st.min,
                     st.grid_min_f64
                 );
-                let ev =
-                    evaluate_arm(&spec.arm, qp, spec.points[p], Some(dir.clone()), None).unwrap();
-                let f = ev.psi_f.unwrap();
-                let want = [ev.psi.pinv, ev.psi.dyn_, f.pinv, f.dyn_, ev.s][m];
+                let want = eval_at(qp);
                 assert!(
                     (st.min - want).abs() <= 1e-12 * want.abs().max(1e-12),
                     "{name}: polished {} vs eval {want}",
