@@ -30,6 +30,12 @@ impl Merge {
         let kind = if SweepShard::is_shard(&self.dirs[0]) {
             crate::store::sweep::merge_to_dir(&self.dirs, &self.out, overwrite, mixed)?;
             "sweep"
+        } else if !crate::montecarlo::is_study_dir(&self.dirs[0]) {
+            anyhow::bail!(
+                "merge {}: not a shard: merge takes the directories written by `sweep --shard I/N` (with \
+                 shard.json) or `montecarlo --shard I/N` (with a study's config.toml), and this one has neither",
+                self.dirs[0].display()
+            );
         } else {
             crate::montecarlo::merge(&self.dirs, &self.out, overwrite, mixed)?;
             "study"

@@ -167,7 +167,8 @@ fn chunk_capacity(gpu: &Gpu, layout: &Layout, points: usize) -> anyhow::Result<u
         ((cap / bytes_per_cell).min(1 << 22) as usize) / WORKGROUP as usize * WORKGROUP as usize;
     if max_chunk == 0 {
         bail!(
-            "{points} force points need {bytes_per_cell} bytes per cell, more than one GPU buffer holds ({cap} bytes)"
+            "{points} force points (--at, --body) need {bytes_per_cell} bytes per cell, more than one GPU buffer \
+             holds ({cap} bytes): fewer points, or --cpu"
         );
     }
     Ok(max_chunk)

@@ -43,7 +43,7 @@ pub use config::{
 pub use output::{figures, write_outputs};
 pub use report::{report, run_and_report, RunMode, RunRecord};
 pub use resume::run_study;
-pub use shard::{merge, shard_range};
+pub use shard::{is_study_dir, merge, shard_range};
 pub use strategy::{Strategy, StrategySpec};
 pub use study::{
     strategies, Disturbance, ForcePoint, Rollout, Segment, SpatialStudyArm, Study, StudyArm,

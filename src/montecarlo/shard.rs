@@ -143,6 +143,14 @@ fn shard_devices(dirs: &[PathBuf], allow: bool) -> anyhow::Result<Vec<String>> {
     Ok(all.into_iter().collect())
 }
 
+/// Whether `dir` holds a study's outputs (its `config.toml` is a study's): what `merge` takes when the directory
+/// is not a sweep's shard.
+pub fn is_study_dir(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("config.toml"))
+        .ok()
+        .is_some_and(|t| toml::from_str::<StudyConfig>(&t).is_ok())
+}
+
 /// Combines shard directories into the outputs of one unsplit run, with a `run.json` (who merged, when, the
 /// shards' devices and summed time). Shards from different devices are refused unless `allow_mixed_devices`,
 /// and then `run.json` and `summary.json` say so.

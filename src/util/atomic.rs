@@ -303,7 +303,9 @@ impl AtomicDir {
             std::fs::remove_dir_all(&tmp)?;
         }
         let pending = super::interrupt::Pending::new(&tmp);
-        let lock = create_locked_dir(&tmp)?;
+        // a directory this user may not write names the output it was for
+        let lock = create_locked_dir(&tmp)
+            .map_err(|e| crate::util::InputError::new("out", target.display(), format!("{e:#}")))?;
         Ok(AtomicDir {
             target: target.to_path_buf(),
             tmp,
@@ -367,7 +369,12 @@ fn create_locked_dir(path: &Path) -> anyhow::Result<Lock> {
         std::fs::remove_dir_all(&creating)?;
     }
     let pending = super::interrupt::Pending::new(&creating);
-    std::fs::create_dir(&creating).with_context(|| format!("cannot create {}", path.display()))?;
+    std::fs::create_dir(&creating).with_context(|| {
+        format!(
+            "cannot create {} (where the output is built)",
+            path.display()
+        )
+    })?;
     let lock = Lock::try_take(&creating)
         .with_context(|| format!("cannot lock {}", creating.display()))?
         .ok_or_else(|| anyhow::anyhow!("{}: locked by another process", creating.display()))?;

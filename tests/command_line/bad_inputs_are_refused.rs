@@ -496,6 +496,11 @@ fn cases() -> Vec<Case> {
     if common::gpu().is_some() {
         // on the GPU, the 16-link limit comes before any shader is compiled
         v.push(case(
+            "GPU sweep with too many body points",
+            "sweep --target 0,2.2 --at 2:1.0 --body 300000 --grid 8 --out OUT",
+            &["(--at, --body)", "--cpu"],
+        ));
+        v.push(case(
             "GPU arm past 16 links",
             "sweep --target 0,2.2 --at 2:1.0 --grid 4 --arm paper:17 --out OUT",
             &["--arm paper:17", "at most 16 links"],
@@ -702,6 +707,15 @@ fn out_of_range_value_cases() -> Vec<Case> {
             "eval --arm paper --q 1e308,0,0,0 --at 2:1.0",
             &["--q 1e308,0,0,0", "joint 1 is 1e308"],
         ),
+        with_file(
+            case(
+                "merge of an unsplit sweep",
+                "merge DIR/un DIR/un --out OUT",
+                &["un: not a shard", "sweep --shard I/N"],
+            ),
+            "un/config.toml",
+            "arm = \"paper\"\ntarget = [0.0, 2.2]\nat = [\"2:1.0\"]\n".into(),
+        ),
         case(
             "voxel wider than the reach",
             "capability --cpu --arm panda --at panda_link4:0,0,0 --voxel 1e300 --samples 1000 --out OUT",
@@ -764,6 +778,7 @@ fn every_bad_input_is_refused_in_one_line_leaving_nothing() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path();
         for (name, text) in &c.files {
+            std::fs::create_dir_all(dir.join(name).parent().unwrap()).unwrap();
             std::fs::write(dir.join(name), text).unwrap();
         }
         let (code, stderr) = run_in(dir, &c.args);
@@ -788,7 +803,13 @@ fn every_bad_input_is_refused_in_one_line_leaving_nothing() {
         let mut left: Vec<String> = std::fs::read_dir(dir)
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .filter(|n| n != "xdg" && !c.files.iter().any(|(f, _)| f == n))
+            .filter(|n| {
+                n != "xdg"
+                    && !c
+                        .files
+                        .iter()
+                        .any(|(f, _)| f == n || f.starts_with(&format!("{n}/")))
+            })
             .collect();
         left.sort();
         if !left.is_empty() {
