@@ -92,7 +92,15 @@ pub fn check_shards(dirs: &[PathBuf], allow_mixed_devices: bool) -> anyhow::Resu
                 d0.display()
             )
         };
-        if s.config != s0.config || s.total_cells != s0.total_cells || s.files != s0.files {
+        // the engine (`cpu`) is not the sweep: the device check below decides whether shards of two may mix
+        let sweep = |c: &SweepConfig| SweepConfig {
+            cpu: false,
+            ..c.clone()
+        };
+        if sweep(&s.config) != sweep(&s0.config)
+            || s.total_cells != s0.total_cells
+            || s.files != s0.files
+        {
             differ("the sweep")?;
         }
         if s.shard.count != s0.shard.count {

@@ -189,6 +189,19 @@ fn a_2d_sweep_merges_exactly_on_the_gpu_and_devices_do_not_mix() {
     let (code, _, err) = run(&refs);
     assert_eq!(code, 1, "{err}");
     assert!(err.contains(&s(&cpu)), "{err} names the CPU shard");
+    // refused for the devices, not as another sweep, and merged when allowed (issue 33: the cpu key of the
+    // config made a CPU shard look like another sweep, so --allow-mixed-devices could never merge it)
+    assert!(err.contains("--allow-mixed-devices"), "{err}");
+    let mut allowed = refs.clone();
+    allowed.push("--allow-mixed-devices");
+    let (code, _, err) = run(&allowed);
+    assert_eq!(code, 0, "{err}");
+    let run_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    assert!(
+        run_json["mixed_devices"].as_bool() == Some(true) || run_json["mixed_devices"].is_array(),
+        "{run_json}"
+    );
 }
 
 crate::common::tests!(
