@@ -87,15 +87,24 @@ enum PartialState {
     Complete,
 }
 
+/// Whether a study partial holds finished batches (a published study, and so the old tree of a replacement,
+/// holds none: its batches are folded into its outputs).
+fn holds_batches(partial: &Path) -> bool {
+    std::fs::read_dir(partial.join("batches"))
+        .map(|mut es| es.next().is_some())
+        .unwrap_or(false)
+}
+
 /// Cleans what interrupted runs left around `out`: `.DIR.partial-PID*` of processes gone, a `shard.txt` in DIR
-/// from a kill right after publishing, and a `DIR.partial` without `shard.txt` — the old tree of an interrupted
-/// replacement (a partial always holds `shard.txt` until it is published).
+/// from a kill right after publishing, and a `DIR.partial` without `shard.txt` and without batches — the old tree
+/// of an interrupted replacement (a partial holds `shard.txt` until it is published). A partial with finished
+/// batches is never removed here, whatever else it lacks.
 fn clean_leftovers(out: &Path, partial: &Path) -> anyhow::Result<()> {
     crate::util::atomic::remove_stale_partials(out);
     if out.join(SHARD_FILE).is_file() {
         std::fs::remove_file(out.join(SHARD_FILE))?;
     }
-    if partial.is_dir() && !partial.join(SHARD_FILE).exists() {
+    if partial.is_dir() && !partial.join(SHARD_FILE).exists() && !holds_batches(partial) {
         eprintln!(
             "notice: {}: the replaced study of an interrupted --overwrite; removed",
             partial.display()
@@ -140,6 +149,13 @@ fn open_partial(
                 );
             }
         } else {
+            if !partial.join(SHARD_FILE).exists() {
+                bail!(
+                    "--resume: {} has finished batches but no {SHARD_FILE}, so which disturbances they hold is \
+                     unknown; --overwrite starts afresh",
+                    partial.display()
+                );
+            }
             let old = std::fs::read_to_string(partial.join("config.toml")).unwrap_or_default();
             let old_shard = std::fs::read_to_string(partial.join(SHARD_FILE)).unwrap_or_default();
             if old != cfg_text || old_shard != format!("{shard:?}") {

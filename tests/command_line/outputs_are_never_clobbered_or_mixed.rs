@@ -379,12 +379,49 @@ fn an_overwrite_that_cannot_delete_the_old_tree_succeeds_with_a_warning() {
     assert!(hidden(tmp.path()).is_empty(), "the next run removes it");
 }
 
+/// `--resume` of a study partial whose shard record is gone but whose batches are there refuses in one line and
+/// keeps the batches (it used to take the partial for the old tree of an interrupted --overwrite and delete it,
+/// then say there was nothing to resume).
+fn a_study_partial_with_batches_but_no_shard_record_is_kept() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let study = t.join("study.toml");
+    std::fs::write(&study, "rollouts = 8\nbatch = 2\nduration = 0.25\n").unwrap();
+    let (st, out) = (study.to_str().unwrap(), t.join("mc"));
+    let o = out.to_str().unwrap();
+    let stop = [("FORCESWEEP_STOP_AFTER_BATCHES", "2")];
+    let (code, _) = run(&["montecarlo", "--config", st, "--cpu", "--out", o], &stop);
+    assert_eq!(code, 1);
+    let partial = t.join("mc.partial");
+    std::fs::remove_file(partial.join("shard.txt")).unwrap();
+    let before = std::fs::read_dir(partial.join("batches")).unwrap().count();
+    assert!(before > 0);
+    refused(
+        &[
+            "montecarlo",
+            "--config",
+            st,
+            "--cpu",
+            "--resume",
+            "--out",
+            o,
+        ],
+        &[],
+        &["--resume", "no shard.txt", "--overwrite"],
+    );
+    assert_eq!(
+        std::fs::read_dir(partial.join("batches")).unwrap().count(),
+        before
+    );
+}
+
 crate::common::tests!(
     cpu: [
         out_naming_a_file_is_refused_before_any_work,
         render_replaces_pngs_only_with_overwrite_and_force_is_its_hidden_old_name,
         an_interrupted_render_leaves_no_pngs_to_block_its_retry,
         an_overwrite_that_cannot_delete_the_old_tree_succeeds_with_a_warning,
+        a_study_partial_with_batches_but_no_shard_record_is_kept,
         a_study_resumed_on_another_device_is_refused_unless_allowed_and_then_recorded,
         shards_of_different_devices_merge_only_when_allowed_and_then_say_so,
     ],
