@@ -150,16 +150,29 @@ fn render_replaces_pngs_only_with_overwrite_and_force_is_its_hidden_old_name() {
     }
 }
 
+/// A study of 8 rollouts in batches of 2 under `t`, stopped after two batches: its study file and its DIR.
+fn interrupted_study(t: &Path) -> (String, String) {
+    let study = t.join("study.toml");
+    std::fs::write(&study, "rollouts = 8\nbatch = 2\nduration = 0.25\n").unwrap();
+    let (st, o) = (
+        study.display().to_string(),
+        t.join("mc").display().to_string(),
+    );
+    let stop = [("FORCESWEEP_STOP_AFTER_BATCHES", "2")];
+    let (code, _) = run(
+        &["montecarlo", "--config", &st, "--cpu", "--out", &o],
+        &stop,
+    );
+    assert_eq!(code, 1);
+    (st, o)
+}
+
 fn a_study_resumed_on_another_device_is_refused_unless_allowed_and_then_recorded() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
-    let study = t.join("study.toml");
-    std::fs::write(&study, "rollouts = 8\nbatch = 2\nduration = 0.25\n").unwrap();
-    let (st, out) = (study.to_str().unwrap(), t.join("mc"));
-    let o = out.to_str().unwrap();
-    let stop = [("FORCESWEEP_STOP_AFTER_BATCHES", "2")];
-    let (code, _) = run(&["montecarlo", "--config", st, "--cpu", "--out", o], &stop);
-    assert_eq!(code, 1);
+    let (st, o) = interrupted_study(t);
+    let (st, o) = (st.as_str(), o.as_str());
+    let out = t.join("mc");
     // the batches done so far say they ran elsewhere (as a GPU study resumed with --cpu would)
     let batches = t.join("mc.partial/batches");
     let mut marked = 0;
@@ -385,13 +398,8 @@ fn an_overwrite_that_cannot_delete_the_old_tree_succeeds_with_a_warning() {
 fn a_study_partial_with_batches_but_no_shard_record_is_kept() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
-    let study = t.join("study.toml");
-    std::fs::write(&study, "rollouts = 8\nbatch = 2\nduration = 0.25\n").unwrap();
-    let (st, out) = (study.to_str().unwrap(), t.join("mc"));
-    let o = out.to_str().unwrap();
-    let stop = [("FORCESWEEP_STOP_AFTER_BATCHES", "2")];
-    let (code, _) = run(&["montecarlo", "--config", st, "--cpu", "--out", o], &stop);
-    assert_eq!(code, 1);
+    let (st, o) = interrupted_study(t);
+    let (st, o) = (st.as_str(), o.as_str());
     let partial = t.join("mc.partial");
     std::fs::remove_file(partial.join("shard.txt")).unwrap();
     let before = std::fs::read_dir(partial.join("batches")).unwrap().count();
