@@ -292,7 +292,7 @@ impl Polish<'_> {
         }
         let mut c = vec![0.0; n + 1];
         c[n] = 1.0;
-        let x = solve_conic(&p, &c, &rows, &b, &cones)?.0;
+        let x = solve_conic(&p, &c, &rows, &b, &cones)?;
         Some((x[..n].to_vec(), x[n]))
     }
 
@@ -541,7 +541,7 @@ fn stationarity(md: &Model, pair: bool, active: &[ActiveLimit]) -> Option<f64> {
         false => {
             let p = k.transpose() * &k;
             let c: Vec<f64> = (k.transpose() * &g0).iter().copied().collect();
-            solve_conic(&p, &c, &rows, &b, &cones)?.0
+            solve_conic(&p, &c, &rows, &b, &cones)?
         }
     };
     Some((&g0 + &k * DVector::from_vec(x)).norm())
@@ -602,19 +602,19 @@ fn column_stationarity(md: &Model, active: &[ActiveLimit]) -> Option<f64> {
         SupportedConeT::SecondOrderConeT(d + 1),
     ];
     let p = k.transpose() * &k;
-    let x = solve_conic(&p, &vec![0.0; nx], &rows, &b, &cones)?.0;
+    let x = solve_conic(&p, &vec![0.0; nx], &rows, &b, &cones)?;
     Some((&k * DVector::from_vec(x)).norm())
 }
 
 /// Solves min ½ xᵀPx + cᵀx subject to b − A x in `cones` (rows of A dense; P symmetric, its upper triangle used)
-/// with Clarabel; the solution and the duals, or None where it is not solved.
+/// with Clarabel; the solution, or None where it is not solved.
 fn solve_conic(
     p: &DMatrix<f64>,
     c: &[f64],
     rows: &[Vec<f64>],
     b: &[f64],
     cones: &[SupportedConeT<f64>],
-) -> Option<(Vec<f64>, Vec<f64>)> {
+) -> Option<Vec<f64>> {
     let nx = c.len();
     let upper: Vec<Vec<f64>> = (0..nx)
         .map(|r| {
@@ -640,7 +640,5 @@ fn solve_conic(
         _ => return None,
     }
     let x = solver.solution.x.clone();
-    x.iter()
-        .all(|v| v.is_finite())
-        .then(|| (x, solver.solution.z.clone()))
+    x.iter().all(|v| v.is_finite()).then_some(x)
 }

@@ -185,10 +185,8 @@ impl<'a> Tree<'a> {
     fn path(&self, link: &str) -> Result<Vec<&'a urdf_rs::Joint>, String> {
         let mut path = Vec::new();
         let mut at = link;
+        // no loop to guard against: Tree::new refused any (in_a_loop)
         while let Some(j) = self.parent.get(at) {
-            if path.len() > self.robot.joints.len() {
-                return Err(at.to_string());
-            }
             path.push(*j);
             at = j.parent.link.as_str();
         }
